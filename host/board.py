@@ -21,7 +21,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 
-from aharobot.protocol import Message, Rejection, SchemaMismatchError, check_board
+from aharobot.protocol import Message, Rejection, SchemaMismatchError, check_board, default_codec
 from aharobot.protocol import messages as m
 
 from .errors import (
@@ -130,10 +130,15 @@ class JointState:
     status: m.JointStatus
     fault: m.JointFault
     pwm: tuple[int, ...]
+    raw: tuple[int, ...] = ()  # each motor's encoder count (0..4095, -1: no reading)
 
     @property
     def torque_on(self) -> bool:
         return bool(self.status & m.JointStatus.TORQUE_ON)
+
+    @property
+    def driving(self) -> bool:
+        return bool(self.status & m.JointStatus.DRIVING)
 
     @property
     def moving(self) -> bool:
@@ -324,6 +329,29 @@ class Board:
     def clear_fault(self, joints: JointKey | Iterable[JointKey] = ALL) -> None:
         self._command(m.ClearFault(joint_mask=self.joint_mask(joints)))
 
+    def motor_drive(self, joint: JointKey, pwm: Iterable[int], duration_s: float) -> None:
+        """Open-loop PWM (servo units, each servo's own direction) on the motors of a joint
+        whose torque is off, for duration_s (0 stops at once); the board ends it by itself
+        after that or on any fault. For calibration: no control law runs meanwhile."""
+        info = self.joint(joint)
+        duties = [int(p) for p in pwm]
+        if len(duties) != info.motor_count:
+            raise UsageError(
+                f"{info.name}: {info.motor_count} motor(s), got {len(duties)} PWM value(s)"
+            )
+        limit = int(default_codec().schema.constants["drive_pwm_limit"])
+        if any(abs(p) > limit for p in duties):
+            raise UsageError(f"{info.name}: drive PWM beyond +-{limit}: {duties}")
+        max_ms = int(default_codec().schema.constants["drive_max_ms"])
+        duration_ms = round(duration_s * 1000.0)
+        if not 0 <= duration_ms <= max_ms:
+            raise UsageError(f"drive duration {duration_s} s outside 0..{max_ms / 1000} s")
+        self._command(
+            m.MotorDrive(
+                joint=info.index, pwm=[m.DrivePwm(pwm=p) for p in duties], duration_ms=duration_ms
+            )
+        )
+
     # -- targets --------------------------------------------------------------------------
     def check_target(self, joint: JointKey, q: float) -> JointInfo:
         """Raise LimitError if q is outside the joint's configured [q_min, q_max]."""
@@ -478,8 +506,10 @@ class Board:
                 p.pwm
                 for p in telemetry.motors[info.first_motor : info.first_motor + info.motor_count]
             )
+            span = slice(info.first_motor, info.first_motor + info.motor_count)
+            raw = tuple(p.raw for p in telemetry.positions[span])
             states[info.name] = JointState(
-                info, j.q, j.q_s, j.v_s, j.q_r, j.u_o, j.status, j.fault, pwm
+                info, j.q, j.q_s, j.v_s, j.q_r, j.u_o, j.status, j.fault, pwm, raw
             )
         return states
 

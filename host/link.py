@@ -72,6 +72,7 @@ IDEMPOTENT = frozenset(
         "save_config",
         "restore_defaults",
         "get_lift_status",
+        "motor_drive",  # a copy only restarts the drive's clock
     }
 )
 

@@ -288,6 +288,28 @@ def sample_messages(codec: Codec) -> list[tuple[str, int, dict[str, Any], str]]:
             },
             "servo_health",
         ),
+        (
+            "telemetry_positions",
+            28,
+            {
+                "tick": 9,
+                "time_us": 135000,
+                "status": 0b100,
+                "joints": joint_tel[:1],
+                "motors": [{"pwm": 120}, {"pwm": 0}],
+                "tick_time_us": 2100,
+                "bus_time_us": 1800,
+                "overruns": 0,
+                "positions": [{"raw": 4095}, {"raw": -1}],
+            },
+            "telemetry",
+        ),
+        (
+            "motor_drive",
+            29,
+            {"joint": 1, "pwm": [{"pwm": 500}, {"pwm": -500}], "duration_ms": 2000},
+            "motor_drive",
+        ),
         ("lift_home", 20, {"axis_mask": 3}, "lift_home"),
         ("get_lift_status", 21, {}, "get_lift_status"),
         (
@@ -348,6 +370,7 @@ def reject_cases(codec: Codec) -> list[RejectCase]:
     config = codec.schema.messages["joint_config"].id
     log = codec.schema.messages["log"].id
     telemetry = codec.schema.messages["telemetry"].id
+    drive = codec.schema.messages["motor_drive"].id
 
     def target_payload(*items: tuple[int, bytes]) -> bytes:
         return bytes([len(items)]) + b"".join(bytes([j]) + q for j, q in items)
@@ -624,6 +647,25 @@ def reject_cases(codec: Codec) -> list[RejectCase]:
             25,
             config,
             "kp",
+        ),
+        RejectCase(
+            "drive_pwm_beyond_limit",
+            "board",
+            framed(drive, 27, b"\x00\x02" + struct.pack("<hh", 100, -501) + struct.pack("<H", 500)),
+            "out_of_range",
+            27,
+            drive,
+            "pwm.pwm",
+            1,
+        ),
+        RejectCase(
+            "drive_too_long",
+            "board",
+            framed(drive, 28, b"\x00\x01" + struct.pack("<h", 100) + struct.pack("<H", 2001)),
+            "out_of_range",
+            28,
+            drive,
+            "duration_ms",
         ),
         RejectCase(
             "target_kind_unknown",

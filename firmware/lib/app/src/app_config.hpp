@@ -43,6 +43,14 @@ constexpr uint8_t kAr = 20;
 constexpr uint8_t kUMax = 21;
 }  // namespace jc_field
 
+// The same for MOTOR_DRIVE.
+namespace md_field {
+constexpr uint8_t kJoint = 0;
+constexpr uint8_t kPwm = 1;
+constexpr uint8_t kPwmPwm = 2;
+constexpr uint8_t kDurationMs = 3;
+}  // namespace md_field
+
 struct JointEntry {
   char name[kNameBytes];
   proto::JointConfig cfg;  // exactly what GET_JOINT_CONFIG reports

@@ -24,6 +24,15 @@ constexpr float kAtTargetRad = 3.0f / kCountsPerRad;
 // Faults that take the joint out of service until CLEAR_FAULT. A command timeout is
 // latched for the host to see, but the joint stays usable (new targets resume it).
 constexpr uint16_t kBlockingFaults = static_cast<uint16_t>(jf::kKnownMask & ~jf::kCommandTimeout);
+// Faults that also stop (and refuse) an open-loop MOTOR_DRIVE. A drive reads the raw
+// encoders only, so disagreeing encoders or wrong mount signs - what calibration is
+// there to find - do not stop it.
+constexpr uint16_t kDriveBlockingFaults =
+    static_cast<uint16_t>(kBlockingFaults & ~(jf::kEncoderDisagree | jf::kMountSign));
+// Two motors of one joint whose joint-frame motion since the joint was powered differs
+// in sign by more than this each way have a wrong mount sign. Far above what a correct
+// joint shows: both gear gaps (~11 counts each) plus contact deflection at stall.
+constexpr int32_t kSignCheckCounts = 32;
 // Servo error bits that fault a joint. An angle-sensor error also voids the reading.
 constexpr uint8_t kFaultErrorBits =
     static_cast<uint8_t>(servo::err::kVoltage | servo::err::kAngleSensor |
@@ -326,6 +335,9 @@ void Board::handle(const proto::Header& h, const proto::Message& m) {
     case proto::MsgId::kRestoreDefaults:
       on_restore_defaults(h);
       return;
+    case proto::MsgId::kMotorDrive:
+      on_motor_drive(h, m.body.motor_drive);
+      return;
     default:
       // Lift messages (homing is later work) and anything else a board does not serve.
       send_error(h, ErrorCode::kNotSupported);
@@ -492,6 +504,7 @@ void Board::on_set_torque(const proto::Header& h, const proto::SetTorque& m) {
       if ((joints & (1u << j)) == 0) continue;
       ctl_[j].disable();
       jr_[j].streaming = false;
+      jr_[j].driving = false;
       torque_off_joint(j);
     }
     return send_ack(h);
@@ -499,6 +512,7 @@ void Board::on_set_torque(const proto::Header& h, const proto::SetTorque& m) {
   for (uint8_t j = 0; j < table_.count; ++j) {
     if ((joints & (1u << j)) == 0) continue;
     if ((jr_[j].fault & jf::kEstop) != 0 || estop_) return send_error(h, ErrorCode::kEstopActive, 0);
+    if ((jr_[j].fault & jf::kMountSign) != 0) return send_error(h, ErrorCode::kMountSign, 0);
     if ((jr_[j].fault & kBlockingFaults) != 0) return send_error(h, ErrorCode::kFaultActive, 0);
   }
   uint8_t done = 0;
@@ -518,6 +532,8 @@ void Board::on_set_torque(const proto::Header& h, const proto::SetTorque& m) {
   for (uint8_t j = 0; j < table_.count; ++j) {
     if ((done & (1u << j)) == 0) continue;
     ctl_[j].enable();  // holds at the measured position from the next valid tick
+    jr_[j].driving = false;
+    jr_[j].sign_ref_valid = false;  // the check starts from where the joint is now
     jr_[j].streaming = false;
     jr_[j].seen_target = false;
     jr_[j].limited = false;
@@ -584,6 +600,7 @@ void Board::on_estop(const proto::Header& h) {
   for (uint8_t j = 0; j < table_.count; ++j) {
     ctl_[j].disable();
     jr_[j].streaming = false;
+    jr_[j].driving = false;
     jr_[j].fault = static_cast<uint16_t>(jr_[j].fault | jf::kEstop);
   }
   stream_armed_ = false;
@@ -623,7 +640,9 @@ void Board::on_clear_fault(const proto::Header& h, const proto::ClearFault& m) {
   bool estop_left = false;
   for (uint8_t j = 0; j < table_.count; ++j) {
     if ((joints & (1u << j)) != 0) {
-      jr_[j].fault = 0;
+      // A wrong mount sign is not cleared by asking: only a JOINT_CONFIG that changes
+      // the signs (or a reset) does.
+      jr_[j].fault = static_cast<uint16_t>(jr_[j].fault & jf::kMountSign);
       for (uint8_t k = 0; k < joint_servo_count(j); ++k) {
         servos_[jr_[j].first_servo + k].miss_run = 0;
       }
@@ -698,6 +717,14 @@ void Board::on_joint_config(const proto::Header& h, const proto::JointConfig& m)
     fallback_name(j, e.name);
     table_.count = static_cast<uint8_t>(table_.count + 1);
     memset(&jr_[j], 0, sizeof jr_[j]);
+  } else {
+    bool signs_changed = rewire;
+    for (uint8_t i = 0; i < m.motors_count && !signs_changed; ++i) {
+      signs_changed = e.cfg.motors[i].mount != m.motors[i].mount;
+    }
+    if (signs_changed) jr_[j].fault = static_cast<uint16_t>(jr_[j].fault & ~jf::kMountSign);
+    if (jr_[j].driving) stop_drive(j, "joint reconfigured");
+    jr_[j].sign_ref_valid = false;
   }
   e.cfg = m;
   if (rewire) rebuild_servos(false);
@@ -803,14 +830,17 @@ void Board::raise_fault(uint8_t j, uint16_t bits, const char* why, uint8_t servo
   if ((bits & kBlockingFaults) != 0) {
     ctl_[j].disable();
     r.streaming = false;
-    for (uint8_t k = 0; k < joint_servo_count(j); ++k) {
-      servos_[r.first_servo + k].torque_off_pending = true;
+    if ((bits & kDriveBlockingFaults) != 0) r.driving = false;
+    if (!r.driving) {
+      for (uint8_t k = 0; k < joint_servo_count(j); ++k) {
+        servos_[r.first_servo + k].torque_off_pending = true;
+      }
     }
   }
   Text t;
   t.s("joint ").s(table_.joints[j].name).s(" fault ").hex(r.fault, 4).s(": ").s(why);
   if (servo_id != 0) t.s(" (servo ").u(servo_id).s(")");
-  t.s("; PWM 0, torque off");
+  t.s(r.driving ? "; closed loop refused, the drive goes on" : "; PWM 0, torque off");
   log(LogLevel::kError, t);
 }
 
@@ -1000,7 +1030,118 @@ void Board::run_joints() {
       raise_fault(j, spread ? jf::kEncoderDisagree : jf::kServoTimeout,
                   spread ? "coupled encoders disagree" : "no valid position reading", 0);
     }
+    check_mount_signs(j);
+    if (jr_[j].driving) run_drive(j, last_tick_us_, t);
   }
+}
+
+void Board::check_mount_signs(uint8_t j) {
+  JointRun& r = jr_[j];
+  const uint8_t n = joint_servo_count(j);
+  const bool powered = r.driving || ctl_[j].state() != control::JointState::Disabled;
+  if (!powered || n < 2) {
+    r.sign_ref_valid = false;
+    return;
+  }
+  for (uint8_t i = 0; i < n; ++i) {
+    if (!servos_[r.first_servo + i].valid) return;  // judged only on a full set of readings
+  }
+  const proto::JointConfig& cfg = table_.joints[j].cfg;
+  if (!r.sign_ref_valid) {
+    for (uint8_t i = 0; i < n; ++i) r.sign_ref[i] = static_cast<int16_t>(servos_[r.first_servo + i].raw);
+    r.sign_ref_valid = true;
+    return;
+  }
+  int32_t lo = 0;
+  int32_t hi = 0;
+  for (uint8_t i = 0; i < n; ++i) {
+    const int32_t moved =
+        static_cast<int32_t>(cfg.motors[i].mount) *
+        control::JointSensor::wrap_counts(servos_[r.first_servo + i].raw - r.sign_ref[i]);
+    if (moved < lo) lo = moved;
+    if (moved > hi) hi = moved;
+  }
+  if (hi > kSignCheckCounts && lo < -kSignCheckCounts && (r.fault & jf::kMountSign) == 0) {
+    Text why;
+    why.s("motors turned the joint opposite ways (").i(lo).s(" and +").i(hi)
+        .s(" counts): a mount sign is wrong; send the right signs");
+    raise_fault(j, jf::kMountSign, why.c_str(), 0);
+  }
+}
+
+void Board::run_drive(uint8_t j, uint32_t now_us, const control::JointTelemetry& t) {
+  JointRun& r = jr_[j];
+  if (estop_) return stop_drive(j, "e-stop");
+  if (static_cast<int32_t>(now_us - r.drive_until_us) >= 0) return stop_drive(j, "time is up");
+  const proto::JointConfig& cfg = table_.joints[j].cfg;
+  for (uint8_t i = 0; i < joint_servo_count(j); ++i) {
+    const ServoRun& s = servos_[r.first_servo + i];
+    // Never drive blind: one missed reading ends the drive.
+    if (!s.valid) return stop_drive(j, "a servo reading is missing");
+    const int32_t moved = control::JointSensor::wrap_counts(s.raw - r.drive_start[i]);
+    if (moved > static_cast<int32_t>(proto::kDriveMaxTravel) ||
+        moved < -static_cast<int32_t>(proto::kDriveMaxTravel)) {
+      return stop_drive(j, "a motor turned farther than the drive allows");
+    }
+  }
+  if (t.valid) {
+    const float q = t.q / cfg.ratio;
+    if (q < cfg.q_min || q > cfg.q_max) return stop_drive(j, "the joint left q_min..q_max");
+  }
+}
+
+void Board::stop_drive(uint8_t j, const char* why) {
+  JointRun& r = jr_[j];
+  if (!r.driving) return;
+  r.driving = false;
+  for (uint8_t k = 0; k < joint_servo_count(j); ++k) {
+    servos_[r.first_servo + k].torque_off_pending = true;
+  }
+  Text t;
+  t.s("joint ").s(table_.joints[j].name).s(": drive stopped, PWM 0 and torque off: ").s(why);
+  log(LogLevel::kInfo, t);
+}
+
+void Board::on_motor_drive(const proto::Header& h, const proto::MotorDrive& m) {
+  namespace f = md_field;
+  if (lift_role()) return send_error(h, ErrorCode::kNotSupported);
+  const uint8_t j = m.joint;
+  if (j >= table_.count) return send_error(h, ErrorCode::kBadJoint, f::kJoint);
+  const proto::JointConfig& cfg = table_.joints[j].cfg;
+  JointRun& r = jr_[j];
+  if (cfg.mode != JointMode::kPwmPid) return send_error(h, ErrorCode::kNotSupported, f::kJoint);
+  if (estop_ || (r.fault & jf::kEstop) != 0) return send_error(h, ErrorCode::kEstopActive);
+  if ((r.fault & kDriveBlockingFaults) != 0) return send_error(h, ErrorCode::kFaultActive);
+  if (ctl_[j].state() != control::JointState::Disabled) return send_error(h, ErrorCode::kTorqueOn);
+  const uint8_t n = joint_servo_count(j);
+  if (m.pwm_count != n) return send_error(h, ErrorCode::kInconsistent, f::kPwm);
+  bool any = false;
+  for (uint8_t i = 0; i < n; ++i) {
+    const int16_t p = m.pwm[i].pwm;
+    if (p > cfg.u_max || p < -cfg.u_max) return send_error(h, ErrorCode::kOutOfRange, f::kPwmPwm, i);
+    any = any || p != 0;
+  }
+  if (m.duration_ms == 0 || !any) {
+    stop_drive(j, "host asked");
+    return send_ack(h);
+  }
+  if (!r.driving) {
+    for (uint8_t i = 0; i < n; ++i) {
+      const ServoRun& s = servos_[r.first_servo + i];
+      if (!s.valid) return send_error(h, ErrorCode::kFaultActive);  // no reading to watch it by
+      r.drive_start[i] = static_cast<int16_t>(s.raw);
+    }
+    if (!enable_joint(j)) {
+      torque_off_joint(j);
+      raise_fault(j, jf::kServoTimeout, "torque on not confirmed", 0);
+      return send_error(h, ErrorCode::kFaultActive);
+    }
+    r.driving = true;
+    r.sign_ref_valid = false;
+  }
+  for (uint8_t i = 0; i < n; ++i) r.drive_pwm[i] = m.pwm[i].pwm;
+  r.drive_until_us = clock_.now_us() + static_cast<uint32_t>(m.duration_ms) * 1000u;
+  send_ack(h);
 }
 
 void Board::write_outputs() {
@@ -1011,7 +1152,9 @@ void Board::write_outputs() {
     s.pwm = 0;
     if (!s.present || s.mode != JointMode::kPwmPid) continue;
     const control::JointController& c = ctl_[s.joint];
-    if (!estop_ && c.state() == control::JointState::Enabled) {
+    if (!estop_ && jr_[s.joint].driving) {
+      s.pwm = jr_[s.joint].drive_pwm[s.motor];
+    } else if (!estop_ && c.state() == control::JointState::Enabled) {
       int16_t duty = 0;
       if (control::pwm_decode(c.telemetry().pwm_reg[s.motor], &duty) == control::Status::Ok) {
         s.pwm = duty;
@@ -1087,7 +1230,7 @@ uint16_t Board::status_bits() const {
   if (estop_) b |= bs::kEstop;
   for (uint8_t j = 0; j < table_.count; ++j) {
     if (jr_[j].fault != 0) b |= bs::kFault;
-    if (ctl_[j].state() != control::JointState::Disabled) b |= bs::kTorque;
+    if (ctl_[j].state() != control::JointState::Disabled || jr_[j].driving) b |= bs::kTorque;
   }
   for (uint8_t a = 0; a < n_axes_; ++a) {
     if (joint_fault(a) != 0) b |= bs::kFault;
@@ -1127,6 +1270,7 @@ void Board::send_telemetry(uint32_t now_us) {
     o.u_o = running && pwm ? clampf(t.u_o, -1.0e6f, 1.0e6f) : 0.0f;
     uint8_t st = js::kHomed;  // absolute encoders
     if (on) st |= js::kTorqueOn;
+    if (jr_[j].driving) st |= js::kDriving;
     if (running && !c.trajectory().done()) st |= js::kMoving;
     if (running && t.valid && fabsf(t.q_target - t.q) <= kAtTargetRad) st |= js::kAtTarget;
     if (on && jr_[j].limited) st |= js::kLimited;
@@ -1142,6 +1286,8 @@ void Board::send_telemetry(uint32_t now_us) {
   }
   m.motors_count = n_servos_;
   for (uint8_t k = 0; k < n_servos_; ++k) m.motors[k].pwm = servos_[k].pwm;
+  m.positions_count = n_servos_;
+  for (uint8_t k = 0; k < n_servos_; ++k) m.positions[k].raw = static_cast<int16_t>(servos_[k].raw);
   // This tick is still running: the times are the previous tick's.
   m.tick_time_us = saturate16(stats_.last_tick_us);
   m.bus_time_us = saturate16(stats_.last_bus_us);

@@ -120,6 +120,14 @@ class Board {
     bool seen_target;
     bool limited;             // the last target was clamped to the limits
     uint32_t last_target_us;
+    // Open-loop MOTOR_DRIVE (servo frame PWM, no control law) and its deadline.
+    bool driving;
+    uint32_t drive_until_us;
+    int16_t drive_pwm[control::kMaxMotors];
+    int16_t drive_start[control::kMaxMotors];  // raw counts where the drive began
+    // Mount-sign check: raw counts when the joint was last powered (drive or enable).
+    bool sign_ref_valid;
+    int16_t sign_ref[control::kMaxMotors];
   };
   struct ServoRun {
     uint8_t id;
@@ -162,6 +170,7 @@ class Board {
   void on_joint_config(const proto::Header& h, const proto::JointConfig& m);
   void on_save_config(const proto::Header& h);
   void on_restore_defaults(const proto::Header& h);
+  void on_motor_drive(const proto::Header& h, const proto::MotorDrive& m);
   bool resolve_mask(uint8_t mask, uint8_t& joints) const;
 
   void send_ack(const proto::Header& h);
@@ -179,6 +188,10 @@ class Board {
   void torque_off_joint(uint8_t j);
   void raise_fault(uint8_t j, uint16_t bits, const char* why, uint8_t servo_id);
   void stop_on_trapezoid(uint8_t j);
+  // Ends a MOTOR_DRIVE: PWM 0 with this tick's writes, then torque off.
+  void stop_drive(uint8_t j, const char* why);
+  void run_drive(uint8_t j, uint32_t now_us, const control::JointTelemetry& t);
+  void check_mount_signs(uint8_t j);
   bool joint_enabled(uint8_t j) const;
   uint8_t joint_servo_count(uint8_t j) const { return table_.joints[j].cfg.motors_count; }
   float ratio(uint8_t j) const { return table_.joints[j].cfg.ratio; }

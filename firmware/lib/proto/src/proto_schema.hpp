@@ -12,7 +12,7 @@ namespace proto {
 
 constexpr uint8_t kProtocolVersion = 1;
 // First 4 bytes of SHA-256 over the parsed schema; reported in INFO.
-constexpr uint32_t kSchemaHash = 0xf782d5cau;
+constexpr uint32_t kSchemaHash = 0x561e4720u;
 // Header: version u8, message id u8, sequence u16 LE.
 constexpr size_t kHeaderBytes = 4;
 constexpr size_t kCrcBytes = 4;     // CRC-32/ISO-HDLC of header + payload, LE
@@ -36,6 +36,9 @@ constexpr float kPositionLimit = 16.0f;
 constexpr float kVelocityLimit = 100.0f;
 constexpr float kAccelLimit = 10000.0f;
 constexpr size_t kPwmLimit = 1000;
+constexpr size_t kDrivePwmLimit = 500;
+constexpr size_t kDriveMaxMs = 2000;
+constexpr size_t kDriveMaxTravel = 512;
 
 // Reason of an ERROR reply. 1-31 are found by the shared decoder and validator, 32 and up by the board's handlers.
 // (open: unknown values pass)
@@ -64,6 +67,8 @@ enum class ErrorCode : uint8_t {
   kNotHomed = 38,  // lift axis must be homed first
   kInternal = 39,  // unexpected firmware condition
   kTorqueOff = 40,  // the joint has torque off; enable it first
+  kTorqueOn = 41,  // the joint is under closed-loop control; disable it first
+  kMountSign = 42,  // the joint's motors moved against its configured mount signs; send a JOINT_CONFIG with the right signs first
 };
 template <>
 struct EnumBase<ErrorCode> {
@@ -95,6 +100,8 @@ constexpr bool is_known(ErrorCode v) {
     case ErrorCode::kNotHomed:
     case ErrorCode::kInternal:
     case ErrorCode::kTorqueOff:
+    case ErrorCode::kTorqueOn:
+    case ErrorCode::kMountSign:
       return true;
   }
   return false;
@@ -149,6 +156,10 @@ constexpr const char* name_of(ErrorCode v) {
       return "internal";
     case ErrorCode::kTorqueOff:
       return "torque_off";
+    case ErrorCode::kTorqueOn:
+      return "torque_on";
+    case ErrorCode::kMountSign:
+      return "mount_sign";
   }
   return "?";
 }
@@ -413,7 +424,9 @@ constexpr uint8_t kLimited = 0x08u;
 constexpr uint8_t kSaturated = 0x10u;
 // position is referenced (always set for absolute encoders)
 constexpr uint8_t kHomed = 0x20u;
-constexpr uint8_t kKnownMask = 0x3fu;
+// an open-loop MOTOR_DRIVE is running (torque on, no control law)
+constexpr uint8_t kDriving = 0x40u;
+constexpr uint8_t kKnownMask = 0x7fu;
 }  // namespace joint_status
 
 // Latched per-joint faults in TELEMETRY; cleared by CLEAR_FAULT.
@@ -432,7 +445,9 @@ constexpr uint16_t kTracking = 0x0020u;
 constexpr uint16_t kEncoderDisagree = 0x0040u;
 constexpr uint16_t kCommandTimeout = 0x0080u;
 constexpr uint16_t kEstop = 0x0100u;
-constexpr uint16_t kKnownMask = 0x01ffu;
+// the motors moved in opposite joint directions: a configured mount sign is wrong. Torque is refused until a JOINT_CONFIG changes the joint's signs (CLEAR_FAULT keeps it)
+constexpr uint16_t kMountSign = 0x0200u;
+constexpr uint16_t kKnownMask = 0x03ffu;
 }  // namespace joint_fault
 
 // Error bits of an STS3215 status packet, passed on unchanged.
@@ -458,6 +473,7 @@ enum class MsgId : uint8_t {
   kEstop = 0x12,
   kClearFault = 0x13,
   kSetTelemetry = 0x14,
+  kMotorDrive = 0x15,
   kGetJointConfig = 0x20,
   kJointConfig = 0x21,
   kSaveConfig = 0x22,
@@ -571,6 +587,34 @@ struct MotorPwm {
   template <class V, class S>
   static bool visit(V& v, S& s) {
     return v.number(NumInfo<int16_t>{0, "pwm", -1000, 1000, false, 0}, s.pwm);
+  }
+};
+
+// Open-loop PWM of one motor of a joint, in the servo's own direction (mount sign not applied).
+struct DrivePwm {
+  // [pwm]
+  int16_t pwm;
+
+  static constexpr bool kHasKey = false;
+  static constexpr uint8_t kKeyField = kNoField;
+  static uint8_t key(const DrivePwm&) { return 0; }
+  template <class V, class S>
+  static bool visit(V& v, S& s) {
+    return v.number(NumInfo<int16_t>{0, "pwm", -500, 500, false, 0}, s.pwm);
+  }
+};
+
+// Raw encoder reading of one servo this tick, in the order of TELEMETRY.motors.
+struct ServoPosition {
+  // [counts] 0..4095 per output turn; -1: no valid reading this tick
+  int16_t raw;
+
+  static constexpr bool kHasKey = false;
+  static constexpr uint8_t kKeyField = kNoField;
+  static uint8_t key(const ServoPosition&) { return 0; }
+  template <class V, class S>
+  static bool visit(V& v, S& s) {
+    return v.number(NumInfo<int16_t>{0, "raw", -1, 4095, false, 0}, s.raw);
   }
 };
 
@@ -863,6 +907,28 @@ struct SetTelemetry {
   static uint8_t broken_rule(const SetTelemetry&) { return kNoField; }
 };
 
+// Open-loop PWM on the motors of one joint whose torque is off, for calibration; ACK. Each new MOTOR_DRIVE replaces the last; after duration_ms (0: at once) the board writes PWM 0 and turns torque off. The board stops it on its own on a servo fault, a missing reading, the e-stop, the joint leaving q_min..q_max or any motor turning more than drive_max_travel from where the drive began.
+struct MotorDrive {
+  static constexpr MsgId kId = MsgId::kMotorDrive;
+  static constexpr Direction kDirection = Direction::kToBoard;
+  static constexpr size_t kMinPayload = 6;
+  static constexpr size_t kMaxPayload = 12;
+  uint8_t joint;
+  // one per motor of the joint, in its motor order; each within the joint's u_max
+  uint8_t pwm_count;
+  DrivePwm pwm[4];
+  // [ms]
+  uint16_t duration_ms;
+
+  template <class V, class S>
+  static bool visit(V& v, S& s) {
+    return v.number(NumInfo<uint8_t>{0, "joint", 0u, 7u, false, 0u}, s.joint)
+        && v.array(ArrayInfo{1, "pwm", 1u, 4u, false}, s.pwm, s.pwm_count)
+        && v.number(NumInfo<uint16_t>{3, "duration_ms", 0u, 2000u, false, 0u}, s.duration_ms);
+  }
+  static uint8_t broken_rule(const MotorDrive&) { return kNoField; }
+};
+
 // Ask for one joint's configuration; answered by JOINT_CONFIG.
 struct GetJointConfig {
   static constexpr MsgId kId = MsgId::kGetJointConfig;
@@ -977,7 +1043,7 @@ struct Telemetry {
   static constexpr MsgId kId = MsgId::kTelemetry;
   static constexpr Direction kDirection = Direction::kToHost;
   static constexpr size_t kMinPayload = 12;
-  static constexpr size_t kMaxPayload = 236;
+  static constexpr size_t kMaxPayload = 269;
   uint32_t tick;
   // [us] board clock at the tick, wraps every 71.6 min
   uint32_t time_us;
@@ -993,6 +1059,9 @@ struct Telemetry {
   uint16_t bus_time_us;
   // ticks whose work took longer than the tick period, since boot (appended: optional on the wire)
   uint32_t overruns;
+  // every servo's raw encoder count, for calibration and diagnostics (appended: optional on the wire)
+  uint8_t positions_count;
+  ServoPosition positions[16];
 
   template <class V, class S>
   static bool visit(V& v, S& s) {
@@ -1003,7 +1072,8 @@ struct Telemetry {
         && v.array(ArrayInfo{11, "motors", 0u, 16u, false}, s.motors, s.motors_count)
         && v.number(NumInfo<uint16_t>{13, "tick_time_us", 0u, 65535u, true, 0u}, s.tick_time_us)
         && v.number(NumInfo<uint16_t>{14, "bus_time_us", 0u, 65535u, true, 0u}, s.bus_time_us)
-        && v.number(NumInfo<uint32_t>{15, "overruns", 0u, 4294967295u, true, 0u}, s.overruns);
+        && v.number(NumInfo<uint32_t>{15, "overruns", 0u, 4294967295u, true, 0u}, s.overruns)
+        && v.array(ArrayInfo{16, "positions", 0u, 16u, true}, s.positions, s.positions_count);
   }
   static uint8_t broken_rule(const Telemetry&) { return kNoField; }
 };
@@ -1082,6 +1152,7 @@ struct Message {
     Estop estop;
     ClearFault clear_fault;
     SetTelemetry set_telemetry;
+    MotorDrive motor_drive;
     GetJointConfig get_joint_config;
     JointConfig joint_config;
     SaveConfig save_config;
@@ -1122,6 +1193,8 @@ auto with_body(M& msg, F& f) -> decltype(f.unknown()) {
       return f(msg.body.clear_fault);
     case MsgId::kSetTelemetry:
       return f(msg.body.set_telemetry);
+    case MsgId::kMotorDrive:
+      return f(msg.body.motor_drive);
     case MsgId::kGetJointConfig:
       return f(msg.body.get_joint_config);
     case MsgId::kJointConfig:
@@ -1156,11 +1229,12 @@ constexpr const char* const kSetTorqueFieldNames[] = {"joint_mask", "enable"};
 constexpr const char* const kEstopFieldNames[] = {nullptr};
 constexpr const char* const kClearFaultFieldNames[] = {"joint_mask"};
 constexpr const char* const kSetTelemetryFieldNames[] = {"divider", "health_period_ms"};
+constexpr const char* const kMotorDriveFieldNames[] = {"joint", "pwm", "pwm.pwm", "duration_ms"};
 constexpr const char* const kGetJointConfigFieldNames[] = {"joint"};
 constexpr const char* const kJointConfigFieldNames[] = {"joint", "mode", "motors", "motors.servo_id", "motors.mount", "motors.bias", "motors.offset", "ratio", "q_min", "q_max", "kp", "ki", "kd", "i_max", "u_b", "u_s", "dither_period", "dither_enable", "counter_drive_enable", "v_r", "a_r", "u_max"};
 constexpr const char* const kSaveConfigFieldNames[] = {nullptr};
 constexpr const char* const kRestoreDefaultsFieldNames[] = {nullptr};
-constexpr const char* const kTelemetryFieldNames[] = {"tick", "time_us", "status", "joints", "joints.q", "joints.q_s", "joints.v_s", "joints.q_r", "joints.u_o", "joints.status", "joints.fault", "motors", "motors.pwm", "tick_time_us", "bus_time_us", "overruns"};
+constexpr const char* const kTelemetryFieldNames[] = {"tick", "time_us", "status", "joints", "joints.q", "joints.q_s", "joints.v_s", "joints.q_r", "joints.u_o", "joints.status", "joints.fault", "motors", "motors.pwm", "tick_time_us", "bus_time_us", "overruns", "positions", "positions.raw"};
 constexpr const char* const kServoHealthFieldNames[] = {"servos", "servos.servo_id", "servos.temperature", "servos.voltage", "servos.load", "servos.error", "servos.comm_errors"};
 constexpr const char* const kLiftHomeFieldNames[] = {"axis_mask"};
 constexpr const char* const kGetLiftStatusFieldNames[] = {nullptr};
@@ -1179,17 +1253,18 @@ constexpr MessageMeta kMessages[] = {
     {0x12, "estop", Direction::kToBoard, 0, 0, 0, kEstopFieldNames},
     {0x13, "clear_fault", Direction::kToBoard, 1, 1, 1, kClearFaultFieldNames},
     {0x14, "set_telemetry", Direction::kToBoard, 3, 3, 2, kSetTelemetryFieldNames},
+    {0x15, "motor_drive", Direction::kToBoard, 6, 12, 4, kMotorDriveFieldNames},
     {0x20, "get_joint_config", Direction::kToBoard, 1, 1, 1, kGetJointConfigFieldNames},
     {0x21, "joint_config", Direction::kBoth, 53, 74, 22, kJointConfigFieldNames},
     {0x22, "save_config", Direction::kToBoard, 0, 0, 0, kSaveConfigFieldNames},
     {0x23, "restore_defaults", Direction::kToBoard, 0, 0, 0, kRestoreDefaultsFieldNames},
-    {0x30, "telemetry", Direction::kToHost, 12, 236, 16, kTelemetryFieldNames},
+    {0x30, "telemetry", Direction::kToHost, 12, 269, 18, kTelemetryFieldNames},
     {0x31, "servo_health", Direction::kToHost, 1, 225, 7, kServoHealthFieldNames},
     {0x40, "lift_home", Direction::kToBoard, 1, 1, 1, kLiftHomeFieldNames},
     {0x41, "get_lift_status", Direction::kToBoard, 0, 0, 0, kGetLiftStatusFieldNames},
     {0x42, "lift_status", Direction::kToHost, 1, 15, 5, kLiftStatusFieldNames},
 };
-constexpr size_t kMessageCount = 21;
+constexpr size_t kMessageCount = 22;
 
 constexpr const MessageMeta* find_message(uint8_t id) {
   for (const MessageMeta& meta : kMessages) {
