@@ -33,6 +33,8 @@ class SimSetup:
     seed: int = 0
     params_file: str | None = None
     overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    flip_servos: tuple[int, ...] = ()  # servo ids mounted the other way than the firmware assumes
+    encoder_zeros: Mapping[int, int] = field(default_factory=dict)  # servo id -> count at joint 0
 
     def params(self) -> Any:
         from aharobot.sim.params import default_params, load_params
@@ -46,6 +48,30 @@ class SimSetup:
             fr["static_Nm"] = base.friction.static_Nm * self.friction_scale
             fr["coulomb_Nm"] = base.friction.coulomb_Nm * self.friction_scale
         return load_params(self.params_file, overrides=extra)
+
+    def board_spec(self, side: str = "left") -> Any:
+        """The arm board's description with the flipped mounts and encoder zeros applied."""
+        from aharobot.sim.spec import BoardSpec, arm_board_spec
+
+        spec = arm_board_spec(side, self.seed)
+        known = set(spec.servo_ids)
+        unknown = (set(self.flip_servos) | set(self.encoder_zeros)) - known
+        if unknown:
+            raise UsageError(
+                f"no servo {sorted(unknown)} on the simulated arm (ids {sorted(known)})"
+            )
+        joints = []
+        for j in spec.joints:
+            servos = tuple(
+                dataclasses.replace(
+                    s,
+                    mount=-s.mount if s.servo_id in self.flip_servos else s.mount,
+                    encoder_zero_counts=self.encoder_zeros.get(s.servo_id, s.encoder_zero_counts),
+                )
+                for s in j.servos
+            )
+            joints.append(dataclasses.replace(j, servos=servos))
+        return BoardSpec(spec.name, tuple(joints), spec.seed)
 
     def label(self) -> str:
         """What a simulated figure must say about the plant it shows."""
@@ -105,7 +131,7 @@ class Session:
         from aharobot.sim.sil_transport import SilTransport
 
         setup = setup or SimSetup()
-        plant = SimulatedBoard.arm(side, setup.seed, params=setup.params())
+        plant = SimulatedBoard(setup.board_spec(side), params=setup.params())
         sil = SilBoard(plant, role="arm", name=f"{side}_arm")
         transport = SilTransport(sil)
         return cls(Board(Link(transport)), transport, sil)

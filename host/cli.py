@@ -710,6 +710,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="bench experiments with plots and metrics (`aha bench --help`)",
         add_help=False,
     )
+    commands.add_parser(
+        "calibrate",
+        help="measure a joint's signs, offsets, backlash, u_s and u_b (`aha calibrate --help`)",
+        add_help=False,
+    )
     demo = commands.add_parser(
         "demo",
         help="closed-loop simulation of a dual-motor joint (step, stair, square wave)",
@@ -730,6 +735,10 @@ def main(argv: list[str] | None = None) -> int:
             from aharobot.bench import cli as bench_cli  # imported only when asked for
 
             return bench_cli.main(argv[1:])
+        if argv[:1] == ["calibrate"]:
+            from aharobot.bench import calibrate_cli  # imported only when asked for
+
+            return calibrate_cli.main(argv[1:])
         parser = build_parser()
         args = parser.parse_args(argv)
         handler: Callable[[argparse.Namespace], int] | None = getattr(args, "handler", None)

@@ -205,6 +205,7 @@ void Board::rebuild_servos(bool probe_all) {
             s.miss_run = o.miss_run;
             s.raw = o.raw;
             s.probe_status = o.probe_status;
+            s.torque_off_pending = o.torque_off_pending;
             kept = true;
             break;
           }
@@ -723,7 +724,12 @@ void Board::on_joint_config(const proto::Header& h, const proto::JointConfig& m)
       signs_changed = e.cfg.motors[i].mount != m.motors[i].mount;
     }
     if (signs_changed) jr_[j].fault = static_cast<uint16_t>(jr_[j].fault & ~jf::kMountSign);
-    if (jr_[j].driving) stop_drive(j, "joint reconfigured");
+    if (jr_[j].driving) {
+      stop_drive(j, "joint reconfigured");
+      // At once and by the old wiring: a servo the new table drops is never written
+      // again, so a pending torque-off would not reach it.
+      torque_off_joint(j);
+    }
     jr_[j].sign_ref_valid = false;
   }
   e.cfg = m;

@@ -1,0 +1,166 @@
+"""`aha calibrate` on the SIL firmware and simulated plants: signs, offsets, u_s, u_b."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from aharobot.bench import calibrate as cal
+from aharobot.bench import calibrate_cli
+from aharobot.bench.session import Session, SimSetup
+from aharobot.config_file import load_config_file
+from aharobot.errors import BoardError
+from aharobot.protocol import messages as m
+from aharobot.units import RAD_PER_COUNT
+
+ELBOW = (8, 9, 10, 11)
+
+
+def _plant_mounts(session: Session, ids: tuple[int, ...]) -> list[int]:
+    plant = session.sil.sim.plant
+    return [int(plant.mount[plant.index(sid)]) for sid in ids]
+
+
+@pytest.mark.parametrize(
+    "setup",
+    [
+        SimSetup(),
+        SimSetup(flip_servos=(9,)),
+        SimSetup(flip_servos=(10, 11), seed=3, backlash_deg=1.2),
+        SimSetup(seed=5, friction_scale=1.2, flip_servos=(11,)),
+    ],
+    ids=["as_configured", "flip_9", "flip_10_11", "flip_11_more_friction"],
+)
+def test_found_mount_signs_equal_the_simulated_ones(setup: SimSetup) -> None:
+    with Session.sim(setup) as session:
+        result = cal.run_calibration(session, "elbow", ["signs"])
+        truth = _plant_mounts(session, ELBOW)
+        assert [r.mount for r in result.motors] == truth
+        assert result.signs_changed == bool(setup.flip_servos)
+
+
+def test_a_wrongly_signed_joint_is_refused_torque_until_the_signs_are_loaded() -> None:
+    with Session.sim(SimSetup(flip_servos=(9,))) as session:
+        board = session.board
+        result = cal.run_calibration(session, "elbow", ["signs"])
+        # The board saw the motors turn against its signs during the drive, and the
+        # original configuration (still wrong) is back: torque is refused.
+        with pytest.raises(BoardError) as refused:
+            board.enable("elbow")
+        assert refused.value.reason == "mount_sign"
+        board.clear_fault("elbow")
+        with pytest.raises(BoardError):
+            board.enable("elbow")
+        board.set_joint_config(result.proposed_config())
+        board.clear_fault("elbow")
+        board.enable("elbow")
+        board.disable("elbow")
+
+
+def test_offsets_make_every_encoder_agree_and_keep_the_joint_zero() -> None:
+    zeros = {9: 1000, 10: 3000, 11: 100}
+    with Session.sim(SimSetup(encoder_zeros=zeros)) as session:
+        board = session.board
+        result = cal.run_calibration(session, "elbow", ["signs", "offsets"])
+        plant = session.sil.sim.plant
+        board.set_joint_config(result.proposed_config())
+        board.clear_fault("elbow")
+        with board.link.queue("telemetry") as stream, board.telemetry_on(None):
+            session.transport.step()
+            state = board.joint_states(board.next_telemetry(stream))["elbow"]
+        assert state.fault == 0
+        true_counts = plant.joint_angle_rad("elbow") / RAD_PER_COUNT
+        assert abs(state.q / RAD_PER_COUNT - true_counts) <= 2.0
+        for r, sid in zip(result.motors, ELBOW, strict=True):
+            assert r.offset_counts == pytest.approx(zeros.get(sid, 2048), abs=3)
+
+
+@pytest.mark.parametrize("friction_scale", [0.85, 1.0, 1.2])
+def test_u_s_lies_below_the_smallest_simulated_breakaway(friction_scale: float) -> None:
+    setup = SimSetup(friction_scale=friction_scale, seed=2)
+    with Session.sim(setup) as session:
+        result = cal.run_calibration(session, "elbow", ["signs", "stiction"])
+        plant = session.sil.sim.plant
+        params = setup.params()
+        scales = [plant.friction_scale[plant.index(sid)] for sid in ELBOW]
+        breakaway = min(params.torque_to_pwm(params.friction.static_Nm * s) for s in scales)
+        assert result.u_s is not None
+        assert result.u_s < breakaway
+        # Far from zero: dither this size does work on the gears (measured ~0.7-0.85 of it).
+        assert result.u_s > 0.6 * breakaway
+
+
+def test_the_proposed_bias_removes_the_limit_cycle() -> None:
+    with Session.sim(SimSetup(seed=1)) as session:
+        result = cal.run_calibration(session, "elbow", ["signs", "offsets", "stiction", "bias"])
+        assert result.u_b is not None and result.u_b_found is not None
+        trials = dict(result.bias_trials)
+        assert trials[0] > 5.0  # without bias the loop hunts across the gaps
+        assert trials[result.u_b] <= 2.0  # the proposal, re-checked
+        assert result.u_b >= 1.25 * result.u_b_found
+        assert result.headroom_pwm is not None and result.headroom_pwm > 0
+
+
+def test_the_board_is_left_as_found() -> None:
+    with Session.sim(SimSetup(flip_servos=(9,))) as session:
+        board = session.board
+        before = board.joint_config("elbow", refresh=True)
+        cal.run_calibration(session, "elbow", ["signs", "offsets"])
+        assert board.joint_config("elbow", refresh=True) == before
+        with board.link.queue("telemetry") as stream, board.telemetry_on(None):
+            session.transport.step()
+            tel = board.next_telemetry(stream)
+        state = board.joint_states(tel)["elbow"]
+        assert not state.torque_on and not state.driving
+        assert all(p == 0 for p in state.pwm)
+
+
+def test_a_single_servo_joint_reports_what_it_cannot_measure() -> None:
+    with Session.sim(SimSetup()) as session:
+        result = cal.run_calibration(session, "wrist_yaw", ["signs", "offsets", "backlash"])
+        assert [r.mount for r in result.motors] == [int(result.original.motors[0].mount)]
+        assert any("backlash" in n for n in result.notes)
+        assert any("signs" in n for n in result.notes)
+
+
+def test_unknown_steps_and_joints_are_refused() -> None:
+    with Session.sim(SimSetup()) as session:
+        with pytest.raises(cal.UsageError, match="unknown calibration step"):
+            cal.run_calibration(session, "elbow", ["wobble"])
+        with pytest.raises(cal.UsageError, match="unknown joint"):
+            cal.run_calibration(session, "knee", ["signs"])
+
+
+def test_cli_writes_a_file_that_config_load_reads(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "elbow.toml"
+    code = calibrate_cli.main(
+        ["elbow", "--sim", "--flip", "9", "--steps", "signs,offsets", "--out", str(out), "--quiet"]
+    )
+    assert code == 0
+    text = out.read_text()
+    assert "SIMULATED" in text and "[joints.elbow]" in text
+    assert "written to" in capsys.readouterr().out
+    with Session.sim(SimSetup()) as session:
+        info = session.board.info
+        current = {j.index: session.board.joint_config(j.index) for j in info.joints}
+        (config,) = load_config_file(str(out), info, current)
+        mounts = [int(mc.mount) for mc in config.motors]
+        assert mounts == [1, 1, 1, -1]  # 9 flipped from the default +,-,+,-
+        offsets = np.array([mc.offset for mc in config.motors]) / RAD_PER_COUNT
+        assert np.all(np.abs(offsets - 2048) <= 2)
+        assert config.mode == m.JointMode.PWM_PID
+
+
+def test_save_asks_first(tmp_path: Path, capsys, monkeypatch) -> None:
+    monkeypatch.setattr("sys.stdin.isatty", lambda: False)
+    code = calibrate_cli.main(
+        ["elbow", "--sim", "--steps", "signs", "--out", str(tmp_path / "e.toml"), "--save"]
+    )
+    assert code == 2
+    assert "--yes" in capsys.readouterr().err
+    code = calibrate_cli.main(
+        ["elbow", "--sim", "--steps", "signs", "--out", str(tmp_path / "e.toml"), "--save", "--yes"]
+    )
+    assert code == 0
+    assert "applied and stored" in capsys.readouterr().out
