@@ -1,0 +1,62 @@
+"""Calibration results against the true simulated parameters, over several plants.
+
+    python -m aharobot.bench.calibration_accuracy [--joint elbow]
+
+SIMULATED: each plant is the default STS3215 model with the overrides printed; the
+"true" breakaway is each servo's static friction in PWM, the true dead band its gap.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from .calibrate import run_calibration
+from .session import Session, SimSetup
+
+PLANTS = {
+    "default": SimSetup(),
+    "flip 9, seed 3, gap 1.2 deg": SimSetup(flip_servos=(9,), seed=3, backlash_deg=1.2),
+    "seed 1, gap 0.7 deg, friction x0.85": SimSetup(seed=1, backlash_deg=0.7, friction_scale=0.85),
+    "flip 10 11, seed 5, friction x1.2": SimSetup(flip_servos=(10, 11), seed=5, friction_scale=1.2),
+}
+
+
+def measure(name: str, setup: SimSetup, joint: str) -> None:
+    t0 = time.perf_counter()
+    with Session.sim(setup) as session:
+        result = run_calibration(session, joint)
+        plant = session.sil.sim.plant
+        params = setup.params()
+        print(f"\n{name}: {setup.label()}  ({time.perf_counter() - t0:.1f} s wall)")
+        print("  servo  mount found/true  dead band found/true (counts)  breakaway true (PWM)")
+        breakaways = []
+        for r in result.motors:
+            i = plant.index(r.servo_id)
+            gap = plant.gap_rad[i] / (2 * 3.141592653589793) * 4096
+            b = params.torque_to_pwm(params.friction.static_Nm * plant.friction_scale[i])
+            breakaways.append(b)
+            band = r.dead_band_mean_counts
+            band_text = f"{band:5.1f}" if band is not None else "  n/a"
+            print(
+                f"  {r.servo_id:5d}  {r.mount:+d}/{int(plant.mount[i]):+d}"
+                f"            {band_text} / {gap:5.2f}                  {b:5.1f}"
+            )
+        b_min = min(breakaways)
+        print(
+            f"  u_s {result.u_s} (breakaway samples {result.motors[0].breakaway_pwm}); smallest "
+            f"servo breakaway {b_min:.1f}: u_s = {result.u_s / b_min:.2f} of it"
+        )
+        print(f"  u_b {result.u_b} (trials u_b: p-p counts {result.bias_trials})")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--joint", default="elbow")
+    a = p.parse_args()
+    for name, setup in PLANTS.items():
+        measure(name, setup, a.joint)
+
+
+if __name__ == "__main__":
+    main()
