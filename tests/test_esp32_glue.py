@@ -19,7 +19,7 @@ def test_esp32_glue_type_checks_against_the_arduino_api() -> None:
     for role in (1, 2, 3):
         result = subprocess.run(
             [gxx, "-std=gnu++17", "-fsyntax-only", "-Wall", "-Wextra", "-Werror",
-             "-fno-exceptions", "-fno-rtti", f"-I{DECLS}", *includes,
+             "-Wdouble-promotion", "-fno-exceptions", "-fno-rtti", f"-I{DECLS}", *includes,
              f"-DAHA_BOARD_ROLE={role}", "firmware/src/esp32/main.cpp"],
             capture_output=True, text=True, check=False, cwd=REPO_ROOT,
         )

@@ -4,15 +4,19 @@
 //   servo bus   UART1 at 1 Mbps 8N1, pins AHA_SERVO_RX_PIN / AHA_SERVO_TX_PIN
 //   tick        micros(), every BoardOptions::tick_period_us (15 ms by default)
 //   storage     NVS through Preferences, namespace "aharobot", two record slots
-//   lift        (role 3) STEP/DIR GPIOs and the home switch per rail, pulses timed by loop()
+//   lift        (role 3) per rail: STEP on an RMT channel (hardware-timed pulse trains),
+//               DIR and the home switch on GPIOs; see rmt_train.hpp and lib/lift/README.md
 //
 // Everything that can be tested on a host lives in firmware/lib; this file only moves
 // bytes and time. Build flags (platformio.ini) choose the role, the name and the pins.
 #include <Arduino.h>
 #include <Preferences.h>
 #include <esp_random.h>
+#include <esp_timer.h>
+#include <math.h>
 
 #include "board.hpp"
+#include "rmt_train.hpp"
 
 #ifndef AHA_BOARD_ROLE
 #define AHA_BOARD_ROLE 1  // proto::BoardRole: 1 arm, 2 head, 3 lift
@@ -63,6 +67,22 @@
 #endif
 #ifndef AHA_LIFT_TICK_US
 #define AHA_LIFT_TICK_US 5000  // the step generator plans one tick at a time (<= 10 ms)
+#endif
+// Edges of a tick are played this long after the tick's scheduled start: the time the
+// loop may take to reach the tick and plan it. A plan made later than that is played late
+// (never early). Also the longest an e-stop can leave earlier-plan pulses unreported.
+#ifndef AHA_LIFT_LEAD_US
+#define AHA_LIFT_LEAD_US 1000
+#endif
+// The RMT calls below are the 2.x API (rmt_obj_t*); 3.x changed every signature.
+#if defined(ESP_ARDUINO_VERSION_MAJOR) && ESP_ARDUINO_VERSION_MAJOR >= 3
+#error "the lift's RMT glue is written for Arduino-ESP32 2.x (platform espressif32)"
+#endif
+// rmtEnd relies on the ESP32's end-marker stop (see rmt_train.hpp); the S2/S3/C3 stop
+// asynchronously and were not considered.
+#if defined(CONFIG_IDF_TARGET_ESP32S2) || defined(CONFIG_IDF_TARGET_ESP32S3) || \
+    defined(CONFIG_IDF_TARGET_ESP32C3)
+#error "the lift's RMT playback is written for the ESP32 (esp32dev)"
 #endif
 #endif
 
@@ -150,104 +170,109 @@ class NvsStorage final : public aha::app::Storage {
 };
 
 #if AHA_BOARD_ROLE == 3
-// Plays one tick's step/dir edges back from loop(), which polls micros() between ticks.
-// The edges of a tick fall within that tick (the generator keeps every timing rule), so
-// the only error is the loop's latency: tens of us next to the 312 us between steps at
-// 300 mm/s, which a stepper driver tolerates. An RMT channel would remove it (see
-// firmware/lib/lift/README.md).
-class PolledStepDir final : public aha::lift::StepDir {
+// One axis's STEP/DIR output: STEP on an RMT TX channel, DIR on a GPIO; the playback
+// (segments, the timing rules at their boundaries, cancel counting) is StepPlayer in
+// rmt_train.hpp, which runs and is tested on the host.
+//
+// RMT calls, Arduino-ESP32 2.x (cores/esp32/esp32-hal-rmt.h, 2.0.x, over the ESP-IDF 4.4
+// legacy driver/rmt.c; not the 3.x API, which takes a pin instead of rmt_obj_t*):
+//   rmt_obj_t* rmtInit(int pin, bool tx_not_rx, rmt_reserve_memsize_t memsize);
+//   float rmtSetTick(rmt_obj_t* rmt, float tick);   // ns; divider = tick / 12.5 of APB
+//   bool rmtWrite(rmt_obj_t* rmt, rmt_data_t* data, size_t size);  // non-blocking
+//   bool rmtEnd(rmt_obj_t* rmt);                     // TX: rmt_tx_stop
+// What the 2.x source does with them (esp32-hal-rmt.c):
+//   - rmtInit configures idle level low, idle output on, and installs the IDF driver;
+//   - rmtWrite = rmt_tx_stop + rmt_write_items(..., wait_tx_done = false). The latter
+//     takes the channel's tx semaphore (given back by the TX-end interrupt) with
+//     portMAX_DELAY: on a channel still sending it would cut the train and then block
+//     until the item in progress ends. StepPlayer therefore only starts a train once the
+//     last one is over by its own clock bounds (+10 us for the end interrupt);
+//   - fewer items than the channel memory (here 120 < 128 of RMT_MEM_128) are copied
+//     into RMT RAM before rmtWrite returns and ended by the driver's 0 item: no refill
+//     interrupt, the buffer below can be reused at once;
+//   - rmtWriteBlocking would wait for the whole train: never used here;
+//   - there is no TX-end callback in the 2.x Arduino API: the end is known by time.
+// Timing: one train is some 10 us of CPU (mutex, copy of the items); edges inside a
+// train are hardware-timed at 100 ns.
+class RmtStepPort final : public aha::esp32::StepPort {
  public:
-  PolledStepDir(uint8_t step_pin, uint8_t dir_pin) : step_pin_(step_pin), dir_pin_(dir_pin) {}
+  RmtStepPort(uint8_t step_pin, uint8_t dir_pin) : step_pin_(step_pin), dir_pin_(dir_pin) {}
 
-  void begin() {
-    pinMode(step_pin_, OUTPUT);
+  // False when the channel or its 100 ns tick could not be had: that axis then puts out
+  // no pulse at all (StepPlayer counts failed starts).
+  bool begin() {
     pinMode(dir_pin_, OUTPUT);
-    digitalWrite(step_pin_, LOW);
-  }
-
-  // Called right before the board's tick at `now_us`: the new plan's time origin. Edges a
-  // stalled loop did not reach are put out now, late but counted, so no step is lost.
-  void begin_tick(uint32_t now_us) {
-    while (head_ != tail_) output(queue_[head_++ % kCapacity]);
-    origin_us_ = now_us;
-    steps_this_plan_ = 0;
-  }
-
-  void set_direction(bool level, uint32_t at_ns) override { push(at_ns, level ? kDirHigh : kDirLow); }
-  void step(uint32_t at_ns) override { push(at_ns, kStep); }
-
-  uint32_t cancel() override {
-    head_ = tail_;
-    digitalWrite(step_pin_, LOW);
-    return steps_this_plan_;
-  }
-
-  void poll() {
-    while (head_ != tail_) {
-      const Edge& e = queue_[head_ % kCapacity];
-      if (static_cast<int32_t>(micros() - e.at_us) < 0) return;
-      ++head_;
-      output(e);
+    digitalWrite(dir_pin_, LOW);
+    rmt_ = rmtInit(step_pin_, RMT_TX_MODE, RMT_MEM_128);
+    if (rmt_ == nullptr) return false;
+    if (rmtSetTick(rmt_, static_cast<float>(aha::esp32::kRmtTickNs)) !=
+        static_cast<float>(aha::esp32::kRmtTickNs)) {
+      rmtDeinit(rmt_);
+      rmt_ = nullptr;
+      return false;
     }
+    return true;
+  }
+
+  uint64_t now_us() override { return static_cast<uint64_t>(esp_timer_get_time()); }
+  void write_dir(bool level) override { digitalWrite(dir_pin_, level ? HIGH : LOW); }
+  bool start_train(const uint32_t* items, uint32_t n) override {
+    if (rmt_ == nullptr || n == 0 || n > aha::esp32::kRmtTrainCapacity) return false;
+    for (uint32_t i = 0; i < n; ++i) buf_[i].val = items[i];
+    return rmtWrite(rmt_, buf_, n);
+  }
+  void stop_train() override {
+    if (rmt_ != nullptr) rmtEnd(rmt_);
   }
 
  private:
-  enum Kind : uint8_t { kStep, kDirLow, kDirHigh };
-  struct Edge {
-    uint32_t at_us;
-    Kind kind;
-  };
-  static constexpr uint32_t kCapacity = 128;  // 64 steps a tick at most, plus direction edges
-
-  void push(uint32_t at_ns, Kind kind) {
-    if (tail_ - head_ >= kCapacity) return;  // cannot happen within the generator's limits
-    queue_[tail_++ % kCapacity] = Edge{origin_us_ + at_ns / 1000u, kind};
-  }
-
-  void output(const Edge& e) {
-    if (e.kind == kStep) {
-      digitalWrite(step_pin_, HIGH);
-      delayMicroseconds(3);  // >= the 2.5 us pulse width of the default lift config
-      digitalWrite(step_pin_, LOW);
-      delayMicroseconds(3);  // low time too, for late edges put out back to back
-      ++steps_this_plan_;
-    } else {
-      digitalWrite(dir_pin_, e.kind == kDirHigh ? HIGH : LOW);
-    }
-  }
-
   uint8_t step_pin_;
   uint8_t dir_pin_;
-  Edge queue_[kCapacity] = {};
-  uint32_t head_ = 0;
-  uint32_t tail_ = 0;
-  uint32_t origin_us_ = 0;
-  uint32_t steps_this_plan_ = 0;
+  rmt_obj_t* rmt_ = nullptr;
+  rmt_data_t buf_[aha::esp32::kRmtTrainCapacity] = {};
 };
 
+// The rails of the lift board: axis a = RMT port + player on the AHA_LIFTa_* pins.
 class GpioLiftIo final : public aha::app::LiftIo {
  public:
   uint8_t axis_count() const override { return AHA_LIFT_AXES; }
-  aha::lift::StepDir& step_dir(uint8_t axis) override { return axes_[axis % 2]; }
+  aha::lift::StepDir& step_dir(uint8_t axis) override { return players_[axis % 2]; }
   bool switch_level(uint8_t axis) override {
     return digitalRead(axis == 0 ? AHA_LIFT0_SWITCH_PIN : AHA_LIFT1_SWITCH_PIN) == HIGH;
   }
 
   void begin() {
-    for (auto& a : axes_) a.begin();
+    for (uint8_t a = 0; a < AHA_LIFT_AXES && a < 2; ++a) (void)ports_[a].begin();
     pinMode(AHA_LIFT0_SWITCH_PIN, INPUT);
     pinMode(AHA_LIFT1_SWITCH_PIN, INPUT);
   }
-  void begin_tick(uint32_t now_us) {
-    for (auto& a : axes_) a.begin_tick(now_us);
+
+  // Before the board's tick: the plan about to be made starts at the tick's *scheduled*
+  // time (64-bit us, the esp_timer clock) plus the lead, with the axis's current timing.
+  void begin_tick(uint64_t scheduled_us, const aha::app::Board& board) {
+    for (uint8_t a = 0; a < 2; ++a) {
+      aha::lift::StepTiming t{2500u, 5000u, 5000u, 250000u};
+      if (a < board.lift_axis_count()) {
+        // The axis's validated config: the generator planned with exactly these figures
+        // (min period as LiftAxis derives it from the max step rate).
+        const aha::lift::LiftConfig& c = board.lift_axis(a).config();
+        if (c.max_step_rate_hz >= 1.0f) {
+          t = aha::lift::StepTiming{c.pulse_ns, c.dir_setup_ns, c.dir_hold_ns,
+                                    static_cast<uint32_t>(ceilf(1.0e9f / c.max_step_rate_hz))};
+        }
+      }
+      players_[a].begin_plan(scheduled_us, AHA_LIFT_LEAD_US, t);
+    }
   }
   void poll() {
-    for (auto& a : axes_) a.poll();
+    for (auto& p : players_) p.service();
   }
 
  private:
-  PolledStepDir axes_[2] = {PolledStepDir(AHA_LIFT0_STEP_PIN, AHA_LIFT0_DIR_PIN),
-                            PolledStepDir(AHA_LIFT1_STEP_PIN, AHA_LIFT1_DIR_PIN)};
+  RmtStepPort ports_[2] = {RmtStepPort(AHA_LIFT0_STEP_PIN, AHA_LIFT0_DIR_PIN),
+                           RmtStepPort(AHA_LIFT1_STEP_PIN, AHA_LIFT1_DIR_PIN)};
+  aha::esp32::StepPlayer players_[2] = {aha::esp32::StepPlayer(ports_[0]),
+                                        aha::esp32::StepPlayer(ports_[1])};
 };
 #endif
 
@@ -306,12 +331,23 @@ void loop() {
 #if AHA_BOARD_ROLE == 3
   firmware.lift.poll();
 #endif
+#if AHA_BOARD_ROLE == 3
+  // micros() is esp_timer_get_time() cut to 32 bits: the same clock, unwrapped here.
+  const uint64_t now64 = static_cast<uint64_t>(esp_timer_get_time());
+  const uint32_t now = static_cast<uint32_t>(now64);
+#else
   const uint32_t now = micros();
+#endif
   if (static_cast<int32_t>(now - firmware.next_tick_us) >= 0) {
 #if AHA_BOARD_ROLE == 3
-    firmware.lift.begin_tick(now);
+    // The plan's origin is the scheduled tick time, so that plans sit one period apart
+    // whatever the loop's latency (the generator's edge rules span tick boundaries).
+    firmware.lift.begin_tick(now64 - (now - firmware.next_tick_us), firmware.board);
 #endif
     firmware.board.tick(now);
+#if AHA_BOARD_ROLE == 3
+    firmware.lift.poll();  // start the new plan's train now if the channel is free
+#endif
     firmware.next_tick_us += firmware.board.tick_period_us();
     // After a stall longer than a period, restart the schedule instead of bursting ticks.
     if (static_cast<int32_t>(micros() - firmware.next_tick_us) > 0) firmware.next_tick_us = micros();

@@ -3,6 +3,11 @@
 #include <stddef.h>
 #include <stdint.h>
 
+// As in the real core: Arduino.h pulls in the version macros and, through esp32-hal.h,
+// the HAL headers (here only the RMT one).
+#include "esp_arduino_version.h"
+#include "esp32-hal-rmt.h"
+
 #define SERIAL_8N1 0x800001c
 
 #define LOW 0x0
