@@ -502,24 +502,33 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
     for k in range(20):
         rig.drive(stream, pwm(0.0, clamp * (19 - k) / 20))
     rig.release(stream, 3)
-    b_min = result.breakaway_min_pwm
-    assert b_min is not None
-    result.u_s = math.floor(0.9 * b_min)
+    samples = [b for b in result.motors[0].breakaway_pwm]
+    # The median, not the smallest: a single low sample is the clamp's residual stress.
+    result.u_s = math.floor(min(0.9 * float(np.median(samples)), min(samples)))
 
 
-def _plateau_start(readings: list[float]) -> float:
-    """The reading where the final still stretch began (within 1 count to the end): the
-    shaft arriving at a face, before the rising push compresses the contact further."""
+def _arrival(readings: list[float], quiet: int = 4) -> float:
+    """Where the shaft arrived at the face it ends on: of the final readings that stay
+    within 1 count of the last, the value of the first run of `quiet` equal readings
+    (the shaft at rest there, before the rising push compresses the contact further)."""
+    last = readings[-1]
     k = len(readings) - 1
-    while k > 0 and abs(readings[k - 1] - readings[-1]) <= 1.0:
+    while k > 0 and abs(readings[k - 1] - last) <= 1.0:
         k -= 1
-    return readings[k]
+    tail = readings[k:]
+    for j in range(len(tail) - quiet + 1):
+        if all(x == tail[j] for x in tail[j : j + quiet]):
+            return tail[j]
+    return last
 
 
 def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
-    """Per motor i: its gear is held still (its PWM against the contact, 70 % of its
-    breakaway) while the other motors push the shaft from one of its faces to the other
-    and back; the travel between the two stops is motor i's dead band."""
+    """Per motor i: its gear is held still (PWM against the contact to come, 80 % of the
+    smallest breakaway sample: below its own static friction, which it adds to) while the
+    other motors push the shaft from one of its faces to the other and back. Each push
+    ramps to 1.4 x the median breakaway (past every other gear's breakaway, short of what
+    would drag the held gear) and holds there: the shaft's arrival at motor i's face is the
+    stop; the travel between successive stops is motor i's dead band."""
     n = rig.n
     if n == 1:
         result.notes.append(
@@ -530,32 +539,52 @@ def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
     if not all(r.breakaway_pwm for r in result.motors):
         raise CalibrationError(f"{rig.joint}: backlash needs the stiction step first")
     mounts = _mounts(result)
-    b_joint = result.breakaway_min_pwm
-    assert b_joint is not None
-    b_top = max(b for r in result.motors for b in r.breakaway_pwm)
-    hold = 0.7 * b_joint
-    push_hi = 1.3 * b_top
+    samples = result.motors[0].breakaway_pwm
+    hold = 0.8 * min(samples)
+    top = min(1.25 * max(samples), float(rig.max_pwm))
+    rate = rig.limits.ramp_pwm_per_tick
     for i, r in enumerate(result.motors):
         origin = rig.raw()
         stops: list[float] = []
         for phase in range(2 * rig.limits.backlash_repeats + 1):
             direction = 1 if phase % 2 == 0 else -1
 
-            def pwm_of(level: float, direction: int = direction, i: int = i) -> list[float]:
+            def pwm_of(
+                level: float, against: int, direction: int = direction, i: int = i
+            ) -> list[float]:
                 out = [mounts[k] * direction * level for k in range(n)]
-                out[i] = -mounts[i] * direction * hold  # against the contact to come
+                out[i] = -mounts[i] * against * hold
                 return out
 
-            readings = []
-            level = 0.0
-            while level < push_hi + 10 * rig.limits.ramp_pwm_per_tick:
-                rig.drive(stream, pwm_of(min(level, push_hi)))
+            # Motor i keeps holding against the last contact until the shaft has left it
+            # (turning its hold round while that contact is loaded would drag its gear).
+            against = -direction if stops else direction
+            leave_from = direction * rig.shaft(mounts, origin)
+            readings: list[float] = []
+            level, frozen, still = 0.0, False, 0
+            while level < top + 15 * rate:
+                rig.drive(stream, pwm_of(min(level, top), against))
                 rig.check_travel(origin, f"backlash, motor {i}")
                 readings.append(direction * rig.shaft(mounts, origin))
-                level += rig.limits.ramp_pwm_per_tick
-            stops.append(direction * _plateau_start(readings))
+                if against != direction and readings[-1] - leave_from >= 2.0:
+                    against = direction  # on the way: hold against the contact to come
+                # Once the shaft moves, the level drops back to 90 % (sliding needs less than
+                # breaking away) and stays there until the shaft stops: a slow arrival, as
+                # the contact is soft and a fast one runs into the face by counts.
+                if not frozen and against == direction and readings[-1] - leave_from >= 2.0:
+                    frozen = True
+                    level *= 0.85
+                still = still + 1 if len(readings) > 1 and readings[-1] == readings[-2] else 0
+                if frozen and still < 6 and level < top:
+                    continue
+                level += rate
+            if against != direction:
+                raise CalibrationError(
+                    f"{rig.joint}: the other motors did not move the shaft (backlash, motor {i})"
+                )
+            stops.append(direction * _arrival(readings))
             for _ in range(3):  # the others let go; motor i keeps holding
-                rig.drive(stream, [0.0 if k != i else v for k, v in enumerate(pwm_of(0.0))])
+                rig.drive(stream, pwm_of(0.0, direction))
         _settle(rig, stream, result)
         # The first stop may be a face the shaft was already resting on: skip it.
         travel = [abs(a - b) for a, b in itertools.pairwise(stops[1:])]

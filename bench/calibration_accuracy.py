@@ -47,7 +47,8 @@ def measure(name: str, setup: SimSetup, joint: str) -> None:
             f"  u_s {result.u_s} (breakaway samples {result.motors[0].breakaway_pwm}); smallest "
             f"servo breakaway {b_min:.1f}: u_s = {result.u_s / b_min:.2f} of it"
         )
-        print(f"  u_b {result.u_b} (trials u_b: p-p counts {result.bias_trials})")
+        trials = ", ".join(f"{u}: {pp:.0f}" for u, pp in result.bias_trials)
+        print(f"  u_b {result.u_b} (trials, u_b: limit cycle p-p counts: {trials})")
 
 
 def main() -> None:

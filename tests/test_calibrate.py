@@ -87,8 +87,30 @@ def test_u_s_lies_below_the_smallest_simulated_breakaway(friction_scale: float) 
         breakaway = min(params.torque_to_pwm(params.friction.static_Nm * s) for s in scales)
         assert result.u_s is not None
         assert result.u_s < breakaway
-        # Far from zero: dither this size does work on the gears (measured ~0.7-0.85 of it).
-        assert result.u_s > 0.6 * breakaway
+        # Near it, as the dither must be (measured 0.82-0.99 of it over four plants).
+        assert result.u_s > 0.75 * breakaway
+
+
+@pytest.mark.parametrize(
+    "setup",
+    [
+        SimSetup(),
+        SimSetup(flip_servos=(9,), seed=3, backlash_deg=1.2),
+        SimSetup(seed=1, backlash_deg=0.7, friction_scale=0.85),
+    ],
+    ids=["default", "gap_1.2_flip_9", "gap_0.7_low_friction"],
+)
+def test_dead_band_of_each_motor_is_near_its_simulated_gap(setup: SimSetup) -> None:
+    with Session.sim(setup) as session:
+        result = cal.run_calibration(session, "elbow", ["signs", "stiction", "backlash"])
+        plant = session.sil.sim.plant
+        for r in result.motors:
+            gap_counts = plant.gap_rad[plant.index(r.servo_id)] / RAD_PER_COUNT
+            band = r.dead_band_mean_counts
+            assert band is not None
+            # The soft contact pressed by the pushing motors reads long: measured +0.5 to
+            # +2.0 counts (the goal is 1); never short, never a whole gap off.
+            assert gap_counts - 0.5 <= band <= gap_counts + 2.0, (r.servo_id, band, gap_counts)
 
 
 def test_the_proposed_bias_removes_the_limit_cycle() -> None:
