@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from aharobot.board import JointState
 from aharobot.errors import AhaError, UsageError
+from aharobot.link import LinkEvent
 from aharobot.protocol import Message, default_codec
 from aharobot.protocol import messages as m
 from aharobot.units import RAD_PER_COUNT
@@ -197,10 +198,20 @@ class JointRig:
     def _last_log(self) -> str:
         return f"board said: {self.logs[-1]}" if self.logs else "no board log"
 
+    def drain(self, stream: Any) -> None:
+        """Drop the telemetry already queued: on a real board it may predate a command
+        just acknowledged (log lines are kept)."""
+        while (item := stream.get(timeout=0)) is not None:
+            if isinstance(item, LinkEvent):
+                self.board.raise_for_event(item)
+            elif item.NAME != "telemetry":
+                self._on_other(item)
+
     def drive(self, stream: Any, pwm: Sequence[float]) -> JointState:
         """Send one tick's PWM (servo frame, rounded, bounded) and advance a tick."""
         duties = [int(max(-self.max_pwm, min(self.max_pwm, round(p)))) for p in pwm]
         self.board.motor_drive(self.joint, duties, DRIVE_DEADLINE_S)
+        self.drain(stream)
         st = self.tick(stream)
         if any(duties) and not st.driving:
             raise CalibrationError(f"{self.joint}: the board ended the drive; {self._last_log()}")
@@ -209,6 +220,7 @@ class JointRig:
     def release(self, stream: Any, ticks: int = 5) -> JointState:
         """PWM 0, torque off, and let the joint rest."""
         self.board.motor_drive(self.joint, [0] * self.n, 0.0)
+        self.drain(stream)
         st = self.tick(stream)
         for _ in range(ticks - 1):
             st = self.tick(stream)
@@ -421,6 +433,7 @@ def _settle(
             f = 1.0 if k < 20 else (29 - k) / 10.0
             rig.drive(stream, [s * level * f for s in signs])
     rig.board.motor_drive(rig.joint, [0] * rig.n, 0.0)
+    rig.drain(stream)
     rig.tick(stream)
     last, quiet = rig.raw(), 0
     for _ in range(400):

@@ -23,10 +23,9 @@ def aha(*args: str, port: Path | None = None, timeout: float = 30.0) -> subproce
                           env=env, cwd=REPO_ROOT, check=False)
 
 
-@pytest.fixture
-def served(tmp_path: Path):
+def _serve(tmp_path: Path, *extra: str):
     link = tmp_path / "arm"
-    proc = subprocess.Popen([*AHA, "sim", "--boards", "left_arm", "--link", str(link)],
+    proc = subprocess.Popen([*AHA, "sim", "--boards", "left_arm", "--link", str(link), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=REPO_ROOT)
     assert proc.stdout is not None
@@ -38,6 +37,16 @@ def served(tmp_path: Path):
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=10)
+
+
+@pytest.fixture
+def served(tmp_path: Path):
+    yield from _serve(tmp_path)
+
+
+@pytest.fixture
+def served_fast(tmp_path: Path):
+    yield from _serve(tmp_path, "--speed", "5")
 
 
 def test_sim_serves_a_board_that_the_cli_drives(served) -> None:
@@ -108,3 +117,19 @@ def test_sim_bad_arguments_are_one_line_errors() -> None:
     assert result.returncode == 2
     assert "unknown board 'knee'" in result.stderr and "Traceback" not in result.stderr
     assert aha("sim", "--help").returncode == 0
+
+
+def test_calibrate_through_the_pty_then_config_load(served_fast, tmp_path) -> None:
+    # The same command a real board gets: signs and offsets over the serial link, paced by
+    # the board's clock (here 5x real time), then the result loaded with `aha config load`.
+    _, link = served_fast
+    out = tmp_path / "elbow.toml"
+    cal = aha("calibrate", "elbow", "--steps", "signs,offsets", "--out", str(out), "--quiet",
+              port=link, timeout=120)  # fmt: skip
+    assert cal.returncode == 0, cal.stderr
+    assert "mount +1" in out.read_text() and "mount -1" in out.read_text()
+    load = aha("config", "load", str(out), port=link)
+    assert load.returncode == 0, load.stderr
+    assert "elbow" in load.stdout
+    status = aha("status", port=link)
+    assert status.returncode == 0 and "elbow" in status.stdout
