@@ -316,3 +316,16 @@ TEST_CASE("mount sign: a drive goes on when it latches; single-motor joints are 
   // A new drive on the latched joint is allowed too.
   CHECK(fake::is_ack(rig.send(drive(kElbow, {50, -50, 50, -50}, 100)), MsgId::kMotorDrive));
 }
+
+TEST_CASE("drive before the first reading is refused busy, then accepted") {
+  Rig rig;
+  rig.make();
+  auto out = rig.send(drive(kElbow, {50, 0, 0, 0}, 100));
+  const proto::Error* e = err(out);
+  REQUIRE(e != nullptr);
+  CHECK(e->code == ErrorCode::kBusy);
+  check_all_limp(rig);
+  rig.ticks(1);
+  out = rig.send(drive(kElbow, {50, 0, 0, 0}, 100));
+  CHECK(fake::is_ack(out, MsgId::kMotorDrive));
+}

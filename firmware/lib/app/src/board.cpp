@@ -1134,7 +1134,8 @@ void Board::on_motor_drive(const proto::Header& h, const proto::MotorDrive& m) {
   if (!r.driving) {
     for (uint8_t i = 0; i < n; ++i) {
       const ServoRun& s = servos_[r.first_servo + i];
-      if (!s.valid) return send_error(h, ErrorCode::kFaultActive);  // no reading to watch it by
+      // No reading to watch it by: before the first tick, or a servo that just missed one.
+      if (!s.valid) return send_error(h, ErrorCode::kBusy);
       r.drive_start[i] = static_cast<int16_t>(s.raw);
     }
     if (!enable_joint(j)) {
