@@ -13,21 +13,17 @@ import sys
 from pathlib import Path
 
 from aharobot.config_file import dump_config
-from aharobot.errors import AhaError, UsageError
+from aharobot.errors import UsageError
 
 from . import calibrate as cal
+from .cli import CliParser, guarded
 from .session import Session, SimSetup
 
 EXAMPLES = __doc__.split("\n\n", 1)[1].rstrip() if __doc__ else ""
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:
-        raise UsageError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = CliParser(
         prog="aha calibrate",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Measure a joint's mount signs, encoder offsets, backlash per motor, "
@@ -177,11 +173,4 @@ def run(a: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
-    try:
-        return run(build_parser().parse_args(argv))
-    except AhaError as exc:
-        print(f"aha calibrate: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except SystemExit as exc:  # --help
-        return int(exc.code or 0)
+    return guarded("aha calibrate", build_parser(), run, argv)

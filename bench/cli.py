@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Callable
 
 from aharobot.errors import EXIT_USAGE, AhaError, UsageError
 
@@ -21,7 +22,7 @@ from .session import SimSetup
 DEFAULT_JOINT = "elbow"
 
 
-class _Parser(argparse.ArgumentParser):
+class CliParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit code 2 like the rest of `aha`
         raise UsageError(message)
 
@@ -82,7 +83,7 @@ def make_experiment(name: str, a: argparse.Namespace) -> ex.Experiment:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="aha bench", description=__doc__,
+    parser = CliParser(prog="aha bench", description=__doc__,
                      formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     sub = parser.add_subparsers(dest="command", metavar="EXPERIMENT", required=True)
     for name in ex.EXPERIMENTS:
@@ -133,17 +134,23 @@ def _run(a: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def guarded(prog: str, parser: argparse.ArgumentParser,
+            run: Callable[[argparse.Namespace], int], argv: list[str] | None) -> int:  # fmt: skip
+    """Parse and run a sub-command: one-line errors with `aha`'s exit codes."""
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        return _run(build_parser().parse_args(argv))
+        return run(parser.parse_args(argv))
     except AhaError as exc:
-        print(f"aha bench: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
     except Exception as exc:
         if os.environ.get("AHA_DEBUG") == "1":
             raise
-        print(f"aha bench: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(f"{prog}: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_USAGE if isinstance(exc, ValueError) else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    return guarded("aha bench", build_parser(), _run, argv)
