@@ -487,7 +487,7 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
     lim = rig.limits
     mounts = _mounts(result)
     signs = _bias_signs(rig, result) if rig.n > 1 else [0]
-    clamp = min(150.0, 0.5 * rig.max_pwm) if rig.n > 1 else 0.0
+    clamp = min(120.0, 0.5 * rig.max_pwm) if rig.n > 1 else 0.0
 
     def pwm(u_o: float, p: float) -> list[float]:
         return [mk * u_o + sk * p for mk, sk in zip(mounts, signs, strict=True)]
