@@ -481,13 +481,21 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
     as the closed loop drives it: the motors first clamp the shaft between the two bias
     groups (u_i = m_i (u_o + b_i P), P above any breakaway, ramped in), so no gear has
     play to cross and the shaft cannot bounce; then u_o ramps slowly until the shaft has
-    moved a count, in both directions, a few times. To move, every gear must slide, so
-    the breakaway is the motors' mean static friction. u_s goes 10 % below the smallest.
-    One motor: no clamp; the first sample may include crossing the play (high side)."""
+    moved a count, in both directions, a few times (after one pair that works the clamp
+    in). To move, every gear must slide, so this is close to the motors' mean static
+    friction. u_s goes 10 % below the median, never above the smallest sample.
+    One motor: not measured - nothing can clamp the shaft, so a sample would include
+    crossing the play or a shaft still coasting; the configured u_s is kept."""
+    if rig.n == 1:
+        result.notes.append(
+            "stiction: one motor - nothing clamps the shaft, so a ramp would time the play "
+            "rather than the breakaway: not measured, u_s kept"
+        )
+        return
     lim = rig.limits
     mounts = _mounts(result)
-    signs = _bias_signs(rig, result) if rig.n > 1 else [0]
-    clamp = min(120.0, 0.5 * rig.max_pwm) if rig.n > 1 else 0.0
+    signs = _bias_signs(rig, result)
+    clamp = min(120.0, 0.5 * rig.max_pwm)
 
     def pwm(u_o: float, p: float) -> list[float]:
         return [mk * u_o + sk * p for mk, sk in zip(mounts, signs, strict=True)]
@@ -503,7 +511,7 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
             u = 0.0
             while direction * rig.shaft(mounts, origin) < 1.0:
                 u += 0.5 * lim.ramp_pwm_per_tick
-                if (u > clamp - 10 and rig.n > 1) or u > rig.max_pwm:
+                if u > clamp - 10:
                     raise CalibrationError(f"{rig.joint}: no breakaway below u_o {u:.0f} PWM")
                 rig.drive(stream, pwm(direction * u, clamp))
                 rig.check_travel(origin_all, "stiction")

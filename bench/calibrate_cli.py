@@ -139,6 +139,8 @@ def _confirm(a: argparse.Namespace, what: str) -> None:
 
 def run(a: argparse.Namespace) -> int:
     steps = [s.strip() for s in a.steps.split(",") if s.strip()]
+    if not 1 <= a.max_pwm <= 500:
+        raise UsageError(f"--max-pwm {a.max_pwm}: give 1 to 500 (servo PWM units)")
     limits = cal.Limits(max_pwm=a.max_pwm)
     kp = None if a.kp_counts == 0 else a.kp_counts
     out = Path(a.out or f"{a.joint}-calibration.toml")

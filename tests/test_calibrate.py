@@ -140,10 +140,14 @@ def test_the_board_is_left_as_found() -> None:
 
 def test_a_single_servo_joint_reports_what_it_cannot_measure() -> None:
     with Session.sim(SimSetup()) as session:
-        result = cal.run_calibration(session, "wrist_yaw", ["signs", "offsets", "backlash"])
+        steps = ["signs", "offsets", "stiction", "backlash", "bias"]
+        result = cal.run_calibration(session, "wrist_yaw", steps)
         assert [r.mount for r in result.motors] == [int(result.original.motors[0].mount)]
-        assert any("backlash" in n for n in result.notes)
-        assert any("signs" in n for n in result.notes)
+        for step in ("signs", "stiction", "backlash", "bias"):
+            assert any(n.startswith(step) for n in result.notes), step
+        assert result.u_s is None and result.u_b is None
+        proposed = result.proposed_config()
+        assert proposed.u_s == result.original.u_s and proposed.u_b == result.original.u_b
 
 
 def test_unknown_steps_and_joints_are_refused() -> None:
