@@ -45,7 +45,7 @@ STEPS = ("signs", "offsets", "stiction", "backlash", "bias")
 
 # Faults a calibration drive may run with: what it is there to find.
 TOLERATED_FAULTS = m.JointFault.ENCODER_DISAGREE | m.JointFault.MOUNT_SIGN
-DRIVE_DEADLINE_S = 0.1  # each tick's MOTOR_DRIVE holds this long if the host falls silent
+DRIVE_DEADLINE_S = 0.3  # each tick's MOTOR_DRIVE holds this long if the host falls silent
 
 
 class CalibrationError(AhaError):
@@ -214,7 +214,12 @@ class JointRig:
         self.drain(stream)
         st = self.tick(stream)
         if any(duties) and not st.driving:
-            raise CalibrationError(f"{self.joint}: the board ended the drive; {self._last_log()}")
+            hint = ""
+            if self.logs and "time is up" in self.logs[-1]:
+                hint = f" (this host fell more than {DRIVE_DEADLINE_S} s behind; run it again)"
+            raise CalibrationError(
+                f"{self.joint}: the board ended the drive; {self._last_log()}{hint}"
+            )
         return st
 
     def release(self, stream: Any, ticks: int = 5) -> JointState:
@@ -250,12 +255,11 @@ class JointRig:
         pwm_of: Callable[[float], Sequence[float]],
         stop: Callable[[], bool],
         rate: float,
-        start_pwm: float = 0.0,
         what: str = "ramp",
     ) -> float:
-        """Ramp a PWM level from start_pwm until stop() or max_pwm; returns the level at stop."""
+        """Ramp a PWM level from 0 until stop() or max_pwm; returns the level at stop."""
         origin = self.raw()
-        level = start_pwm
+        level = 0.0
         while True:
             self.drive(stream, pwm_of(level))
             self.check_travel(origin, what)
@@ -301,7 +305,10 @@ def run_calibration(
     )
     board.disable(joint)
     try:
-        with board.link.queue("telemetry", maxsize=100000) as stream, board.telemetry_on(None):
+        with (
+            board.link.queue(("telemetry", "log"), maxsize=100000) as stream,
+            board.telemetry_on(None),
+        ):
             rig.release(stream, 3)
             for step in STEPS:
                 if step not in steps:
@@ -413,25 +420,9 @@ def _offsets(rig: JointRig, stream: Any, result: Calibration, zero_here: bool) -
         r.offset_counts = round(value - r.mount * q_ref) % COUNTS_PER_TURN
 
 
-def _settle(
-    rig: JointRig,
-    stream: Any,
-    result: Calibration | None = None,
-    clamp_pwm: float = 0.0,
-    quiet_ticks: int = 40,
-) -> None:
-    """Bring the shaft to rest in a known way. A free shaft bounces between the gear faces
-    for a long time; so on a counter-driven joint the two bias groups first close their
-    gears onto it from both sides (u_i = m_i b_i clamp_pwm), then the PWM ramps down and the
-    gears, held by their own static friction, keep it clamped. One motor: wait for quiet."""
-    if result is not None and rig.n > 1 and clamp_pwm > 0:
-        signs = [
-            r.mount * int(mc.bias) for r, mc in zip(result.motors, rig.config.motors, strict=True)
-        ]
-        level = min(clamp_pwm, rig.max_pwm)
-        for k in range(30):
-            f = 1.0 if k < 20 else (29 - k) / 10.0
-            rig.drive(stream, [s * level * f for s in signs])
+def _settle(rig: JointRig, stream: Any, quiet_ticks: int = 40) -> None:
+    """Release (PWM 0, torque off) and wait until no count has changed for quiet_ticks:
+    a free shaft may bounce between the gear faces for a while."""
     rig.board.motor_drive(rig.joint, [0] * rig.n, 0.0)
     rig.drain(stream)
     rig.tick(stream)
@@ -444,31 +435,6 @@ def _settle(
         if quiet >= quiet_ticks:
             return
     raise CalibrationError(f"{rig.joint}: still moving 400 ticks after release")
-
-
-def _push(
-    rig: JointRig,
-    stream: Any,
-    result: Calibration,
-    motors: Sequence[int],
-    direction: int,
-    rate: float,
-    min_move: float,
-    what: str,
-) -> float:
-    """The given motors ramp together in `direction` (joint frame) until the shaft has
-    moved min_move counts; then release and settle. Returns the PWM level at motion."""
-    mounts = _mounts(result)
-    origin = rig.raw()
-
-    def pwm_of(level: float) -> list[float]:
-        return [mounts[k] * direction * level if k in motors else 0.0 for k in range(rig.n)]
-
-    level = rig.ramp(
-        stream, pwm_of, lambda: direction * rig.shaft(mounts, origin) >= min_move, rate, what=what
-    )
-    _settle(rig, stream, result)
-    return level
 
 
 def _bias_signs(rig: JointRig, result: Calibration) -> list[int]:
@@ -606,7 +572,7 @@ def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
             stops.append(direction * _arrival(readings))
             for _ in range(3):  # the others let go; motor i keeps holding
                 rig.drive(stream, pwm_of(0.0, direction))
-        _settle(rig, stream, result)
+        _settle(rig, stream)
         # The first stop may be a face the shaft was already resting on: skip it.
         travel = [abs(a - b) for a, b in itertools.pairwise(stops[1:])]
         if max(travel) > 0.5 * rig.limits.max_travel_counts:

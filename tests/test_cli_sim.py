@@ -46,7 +46,7 @@ def served(tmp_path: Path):
 
 @pytest.fixture
 def served_fast(tmp_path: Path):
-    yield from _serve(tmp_path, "--speed", "5")
+    yield from _serve(tmp_path, "--speed", "4")
 
 
 def test_sim_serves_a_board_that_the_cli_drives(served) -> None:
@@ -121,7 +121,7 @@ def test_sim_bad_arguments_are_one_line_errors() -> None:
 
 def test_calibrate_through_the_pty_then_config_load(served_fast, tmp_path) -> None:
     # The same command a real board gets: signs and offsets over the serial link, paced by
-    # the board's clock (here 5x real time), then the result loaded with `aha config load`.
+    # the board's clock (here 4x real time), then the result loaded with `aha config load`.
     _, link = served_fast
     out = tmp_path / "elbow.toml"
     cal = aha("calibrate", "elbow", "--steps", "signs,offsets", "--out", str(out), "--quiet",
