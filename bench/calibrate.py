@@ -449,7 +449,7 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
     play to cross and the shaft cannot bounce; then u_o ramps slowly until the shaft has
     moved a count, in both directions, a few times (after one pair that works the clamp
     in). To move, every gear must slide, so this is close to the motors' mean static
-    friction. u_s goes 10 % below the median, never above the smallest sample.
+    friction. u_s goes 10 % below the median.
     One motor: not measured - nothing can clamp the shaft, so a sample would include
     crossing the play or a shaft still coasting; the configured u_s is kept."""
     if rig.n == 1:
@@ -490,8 +490,9 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
         rig.drive(stream, pwm(0.0, clamp * (19 - k) / 20))
     rig.release(stream, 3)
     samples = [b for b in result.motors[0].breakaway_pwm]
-    # The median, not the smallest: a single low sample is the clamp's residual stress.
-    result.u_s = math.floor(min(0.9 * float(np.median(samples)), min(samples)))
+    # The median, not the smallest: a low sample is stress a drive before left locked in
+    # the gear contacts (seen after the signs step over a serial link: 18 to 52 among ~60s).
+    result.u_s = math.floor(0.9 * float(np.median(samples)))
 
 
 def _arrival(readings: list[float], quiet: int = 4) -> float:

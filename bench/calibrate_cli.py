@@ -12,6 +12,7 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
 from aharobot.config_file import dump_config
 from aharobot.errors import UsageError
 
@@ -109,11 +110,11 @@ def result_toml(session: Session, result: cal.Calibration) -> str:
             f"# servo {r.servo_id}: mount {r.mount:+d}, offset {r.offset_counts} counts"
             + (f", dead band {band:.1f} counts" if band is not None else "")
         )
-    b = result.breakaway_min_pwm
-    if b is not None:
+    samples = result.motors[0].breakaway_pwm if result.motors else []
+    if samples and result.u_s is not None:
         lines.append(
-            f"# breakaway (u_o, smallest of {len(result.motors[0].breakaway_pwm)} samples): "
-            f"{b:.1f} PWM -> u_s {result.u_s}"
+            f"# breakaway (u_o): median {float(np.median(samples)):.1f} PWM of {len(samples)} "
+            f"samples (smallest {min(samples):.1f}) -> u_s {result.u_s}"
         )
     if result.u_b is not None:
         trials = ", ".join(f"{u}: {pp:.0f}" for u, pp in result.bias_trials)
