@@ -13,11 +13,14 @@ of a joint read the shaft. What that makes observable, and how each step uses it
 - signs: any shaft motion changes every motor's count by m_k * dq, so the ratios of the
   count changes give the mount signs relative to the first motor (whose sign defines
   the joint's positive direction and is kept);
-- stiction: after a push that closes every gear's play in one direction, a motor that
-  alone ramps its PWM in that direction moves the shaft the moment its gear breaks away;
-- backlash: with every gear closed on one side, motor i held (PWM against the motion,
-  below its breakaway) while the others push the shaft on: the shaft crosses motor i's
-  play and stops at its far face, so the travel is that motor's dead band.
+- stiction: with the two bias groups clamping the shaft (no play left to cross, no
+  bouncing), a common u_o ramp moves the shaft once every gear slides: the joint's
+  breakaway as the closed loop meets it;
+- backlash: motor i's gear held still (PWM against the coming contact, below its
+  breakaway) while the others push the shaft slowly from one of its faces to the other:
+  the travel between the two stops is that motor's dead band (a little long: the soft
+  contacts are pressed at each stop);
+- a free single-servo shaft offers neither (nothing clamps or holds it): offsets only.
 """
 
 from __future__ import annotations
@@ -70,7 +73,6 @@ class MotorResult:
     servo_id: int
     mount: int  # proposed m_i
     offset_counts: int  # proposed raw count at joint zero
-    breakaway_pwm: list[float] = field(default_factory=list)  # every sample, both directions
     dead_band_counts: list[float] = field(default_factory=list)  # every sample
 
     @property
@@ -90,6 +92,7 @@ class Calibration:
     u_b_found: int | None = None  # smallest bias that removed the limit cycle
     bias_trials: list[tuple[int, float]] = field(default_factory=list)  # (u_b, p-p counts)
     headroom_pwm: int | None = None  # u_max - u_b - u_s: what the PID keeps
+    breakaway_pwm: list[float] = field(default_factory=list)  # the joint's, in u_o, each sample
     wrap_margin_counts: float | None = None
     notes: list[str] = field(default_factory=list)
 
@@ -113,8 +116,7 @@ class Calibration:
 
     @property
     def breakaway_min_pwm(self) -> float | None:
-        samples = [b for r in self.motors for b in r.breakaway_pwm]
-        return min(samples) if samples else None
+        return min(self.breakaway_pwm) if self.breakaway_pwm else None
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -126,12 +128,12 @@ class Calibration:
                     "servo_id": r.servo_id,
                     "mount": r.mount,
                     "offset_counts": r.offset_counts,
-                    "breakaway_pwm": r.breakaway_pwm,
                     "dead_band_counts": r.dead_band_counts,
                     "dead_band_mean_counts": r.dead_band_mean_counts,
                 }
                 for r in self.motors
             ],
+            "breakaway_pwm": self.breakaway_pwm,
             "breakaway_min_pwm": self.breakaway_min_pwm,
             "u_s": self.u_s,
             "u_b": self.u_b,
@@ -482,14 +484,13 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
                 rig.drive(stream, pwm(direction * u, clamp))
                 rig.check_travel(origin_all, "stiction")
             if repeat > 0:  # the first pair only works the clamp's residual stress out
-                for r in result.motors:
-                    r.breakaway_pwm.append(round(u, 1))
+                result.breakaway_pwm.append(round(u, 1))
             for _ in range(10):
                 rig.drive(stream, pwm(0.0, clamp))
     for k in range(20):
         rig.drive(stream, pwm(0.0, clamp * (19 - k) / 20))
     rig.release(stream, 3)
-    samples = [b for b in result.motors[0].breakaway_pwm]
+    samples = result.breakaway_pwm
     # The median, not the smallest: a low sample is stress a drive before left locked in
     # the gear contacts (seen after the signs step over a serial link: 18 to 52 among ~60s).
     result.u_s = math.floor(0.9 * float(np.median(samples)))
@@ -524,10 +525,10 @@ def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
             "nothing else holds the shaft: not measurable"
         )
         return
-    if not all(r.breakaway_pwm for r in result.motors):
+    if not result.breakaway_pwm:
         raise CalibrationError(f"{rig.joint}: backlash needs the stiction step first")
     mounts = _mounts(result)
-    samples = result.motors[0].breakaway_pwm
+    samples = result.breakaway_pwm
     hold = 0.8 * min(samples)
     top = min(1.25 * max(samples), float(rig.max_pwm))
     rate = rig.limits.ramp_pwm_per_tick

@@ -110,7 +110,7 @@ def result_toml(session: Session, result: cal.Calibration) -> str:
             f"# servo {r.servo_id}: mount {r.mount:+d}, offset {r.offset_counts} counts"
             + (f", dead band {band:.1f} counts" if band is not None else "")
         )
-    samples = result.motors[0].breakaway_pwm if result.motors else []
+    samples = result.breakaway_pwm
     if samples and result.u_s is not None:
         lines.append(
             f"# breakaway (u_o): median {float(np.median(samples)):.1f} PWM of {len(samples)} "

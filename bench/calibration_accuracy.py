@@ -44,7 +44,7 @@ def measure(name: str, setup: SimSetup, joint: str) -> None:
             )
         b_min = min(breakaways)
         print(
-            f"  u_s {result.u_s} (breakaway samples {result.motors[0].breakaway_pwm}); smallest "
+            f"  u_s {result.u_s} (breakaway samples {result.breakaway_pwm}); smallest "
             f"servo breakaway {b_min:.1f}: u_s = {result.u_s / b_min:.2f} of it"
         )
         trials = ", ".join(f"{u}: {pp:.0f}" for u, pp in result.bias_trials)
