@@ -1,6 +1,6 @@
 """Calibration results against the true simulated parameters, over several plants.
 
-    python -m aharobot.bench.calibration_accuracy [--joint elbow]
+    python -m aharobot.bench.calibration_accuracy [--joint elbow] [--more]
 
 SIMULATED: each plant is the default STS3215 model with the overrides printed; the
 "true" breakaway is each servo's static friction in PWM, the true dead band its gap.
@@ -19,6 +19,16 @@ PLANTS = {
     "flip 9, seed 3, gap 1.2 deg": SimSetup(flip_servos=(9,), seed=3, backlash_deg=1.2),
     "seed 1, gap 0.7 deg, friction x0.85": SimSetup(seed=1, backlash_deg=0.7, friction_scale=0.85),
     "flip 10 11, seed 5, friction x1.2": SimSetup(flip_servos=(10, 11), seed=5, friction_scale=1.2),
+}
+
+
+# Plants the procedure was not tuned on.
+MORE_PLANTS = {
+    "seed 7": SimSetup(seed=7),
+    "seed 11, friction x0.9": SimSetup(seed=11, friction_scale=0.9),
+    "seed 13, friction x1.1, gap 1.1 deg": SimSetup(seed=13, friction_scale=1.1, backlash_deg=1.1),
+    "seed 21": SimSetup(seed=21),
+    "seed 33, friction x1.3": SimSetup(seed=33, friction_scale=1.3),
 }
 
 
@@ -54,8 +64,10 @@ def measure(name: str, setup: SimSetup, joint: str) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--joint", default="elbow")
+    p.add_argument("--more", action="store_true", help="also five plants it was not tuned on")
     a = p.parse_args()
-    for name, setup in PLANTS.items():
+    plants = {**PLANTS, **MORE_PLANTS} if a.more else PLANTS
+    for name, setup in plants.items():
         measure(name, setup, a.joint)
 
 

@@ -87,7 +87,7 @@ def test_u_s_lies_below_the_smallest_simulated_breakaway(friction_scale: float) 
         breakaway = min(params.torque_to_pwm(params.friction.static_Nm * s) for s in scales)
         assert result.u_s is not None
         assert result.u_s < breakaway
-        # Near it, as the dither must be (measured 0.82-0.99 of it over nine plants).
+        # Near it, as the dither must be (measured 0.83-0.99 of it over nine plants).
         assert result.u_s > 0.8 * breakaway
 
 
@@ -108,8 +108,8 @@ def test_dead_band_of_each_motor_is_near_its_simulated_gap(setup: SimSetup) -> N
             gap_counts = plant.gap_rad[plant.index(r.servo_id)] / RAD_PER_COUNT
             band = r.dead_band_mean_counts
             assert band is not None
-            # The soft contact pressed by the pushing motors reads long: measured +0.0 to
-            # +2.4 counts over nine plants (the goal is 1); never short, never a gap off.
+            # The soft contact pressed by the pushing motors reads long: measured -0.5 to
+            # +2.6 counts over nine plants (the goal is 1); never a whole gap off.
             assert gap_counts - 0.5 <= band <= gap_counts + 2.5, (r.servo_id, band, gap_counts)
 
 
