@@ -38,12 +38,11 @@ from aharobot.errors import AhaError, UsageError
 from aharobot.link import LinkEvent
 from aharobot.protocol import Message, default_codec
 from aharobot.protocol import messages as m
-from aharobot.units import RAD_PER_COUNT
+from aharobot.units import COUNTS_PER_REV, RAD_PER_COUNT
 
 from . import experiments
 from .session import Session
 
-COUNTS_PER_TURN = 4096
 STEPS = ("signs", "offsets", "stiction", "backlash", "bias")
 
 # Faults a calibration drive may run with: what it is there to find.
@@ -146,8 +145,10 @@ class Calibration:
 
 
 def wrap_counts(c: float) -> float:
-    """Into [-2048, 2048): the firmware's JointSensor::wrap_counts."""
-    return (c + 2048) % COUNTS_PER_TURN - 2048
+    """Into [-2048, 2048): the firmware's JointSensor::wrap_counts, on floats (averaged
+    readings). Kept here rather than called through the host build of the firmware, which
+    a host that only talks to a real board does not have."""
+    return (c + COUNTS_PER_REV // 2) % COUNTS_PER_REV - COUNTS_PER_REV // 2
 
 
 class JointRig:
@@ -300,7 +301,7 @@ def run_calibration(
         cfg,
         [
             MotorResult(
-                mc.servo_id, int(mc.mount), round(mc.offset / RAD_PER_COUNT) % COUNTS_PER_TURN
+                mc.servo_id, int(mc.mount), round(mc.offset / RAD_PER_COUNT) % COUNTS_PER_REV
             )
             for mc in cfg.motors
         ],
@@ -419,15 +420,13 @@ def _offsets(rig: JointRig, stream: Any, result: Calibration, zero_here: bool) -
     first = result.motors[0]
     q_ref = 0.0 if zero_here else first.mount * wrap_counts(raw[0] - first.offset_counts)
     for r, value in zip(result.motors, raw, strict=True):
-        r.offset_counts = round(value - r.mount * q_ref) % COUNTS_PER_TURN
+        r.offset_counts = round(value - r.mount * q_ref) % COUNTS_PER_REV
 
 
 def _settle(rig: JointRig, stream: Any, quiet_ticks: int = 40) -> None:
     """Release (PWM 0, torque off) and wait until no count has changed for quiet_ticks:
     a free shaft may bounce between the gear faces for a while."""
-    rig.board.motor_drive(rig.joint, [0] * rig.n, 0.0)
-    rig.drain(stream)
-    rig.tick(stream)
+    rig.release(stream, 1)
     last, quiet = rig.raw(), 0
     for _ in range(400):
         rig.tick(stream)

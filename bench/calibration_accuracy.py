@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from aharobot.units import RAD_PER_COUNT
+
 from .calibrate import run_calibration
 from .session import Session, SimSetup
 
@@ -43,7 +45,7 @@ def measure(name: str, setup: SimSetup, joint: str) -> None:
         breakaways = []
         for r in result.motors:
             i = plant.index(r.servo_id)
-            gap = plant.gap_rad[i] / (2 * 3.141592653589793) * 4096
+            gap = plant.gap_rad[i] / RAD_PER_COUNT
             b = params.torque_to_pwm(params.friction.static_Nm * plant.friction_scale[i])
             breakaways.append(b)
             band = r.dead_band_mean_counts

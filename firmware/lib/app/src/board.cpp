@@ -837,17 +837,19 @@ void Board::raise_fault(uint8_t j, uint16_t bits, const char* why, uint8_t servo
     ctl_[j].disable();
     r.streaming = false;
     if ((bits & kDriveBlockingFaults) != 0) r.driving = false;
-    if (!r.driving) {
-      for (uint8_t k = 0; k < joint_servo_count(j); ++k) {
-        servos_[r.first_servo + k].torque_off_pending = true;
-      }
-    }
+    if (!r.driving) torque_off_next_tick(j);
   }
   Text t;
   t.s("joint ").s(table_.joints[j].name).s(" fault ").hex(r.fault, 4).s(": ").s(why);
   if (servo_id != 0) t.s(" (servo ").u(servo_id).s(")");
   t.s(r.driving ? "; closed loop refused, the drive goes on" : "; PWM 0, torque off");
   log(LogLevel::kError, t);
+}
+
+void Board::torque_off_next_tick(uint8_t j) {
+  for (uint8_t k = 0; k < joint_servo_count(j); ++k) {
+    servos_[jr_[j].first_servo + k].torque_off_pending = true;
+  }
 }
 
 void Board::stop_on_trapezoid(uint8_t j) {
@@ -944,9 +946,7 @@ void Board::check_watchdog(uint32_t now_us) {
       stop_on_trapezoid(j);
     } else {
       ctl_[j].disable();
-      for (uint8_t k = 0; k < joint_servo_count(j); ++k) {
-        servos_[r.first_servo + k].torque_off_pending = true;
-      }
+      torque_off_next_tick(j);
     }
     r.fault = static_cast<uint16_t>(r.fault | jf::kCommandTimeout);
     ++stopped;
@@ -1100,9 +1100,7 @@ void Board::stop_drive(uint8_t j, const char* why) {
   JointRun& r = jr_[j];
   if (!r.driving) return;
   r.driving = false;
-  for (uint8_t k = 0; k < joint_servo_count(j); ++k) {
-    servos_[r.first_servo + k].torque_off_pending = true;
-  }
+  torque_off_next_tick(j);
   Text t;
   t.s("joint ").s(table_.joints[j].name).s(": drive stopped, PWM 0 and torque off: ").s(why);
   log(LogLevel::kInfo, t);
@@ -1292,9 +1290,11 @@ void Board::send_telemetry(uint32_t now_us) {
     o.fault = jr_[j].fault;
   }
   m.motors_count = n_servos_;
-  for (uint8_t k = 0; k < n_servos_; ++k) m.motors[k].pwm = servos_[k].pwm;
   m.positions_count = n_servos_;
-  for (uint8_t k = 0; k < n_servos_; ++k) m.positions[k].raw = static_cast<int16_t>(servos_[k].raw);
+  for (uint8_t k = 0; k < n_servos_; ++k) {
+    m.motors[k].pwm = servos_[k].pwm;
+    m.positions[k].raw = static_cast<int16_t>(servos_[k].raw);
+  }
   // This tick is still running: the times are the previous tick's.
   m.tick_time_us = saturate16(stats_.last_tick_us);
   m.bus_time_us = saturate16(stats_.last_bus_us);

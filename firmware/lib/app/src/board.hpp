@@ -188,6 +188,8 @@ class Board {
   void torque_off_joint(uint8_t j);
   void raise_fault(uint8_t j, uint16_t bits, const char* why, uint8_t servo_id);
   void stop_on_trapezoid(uint8_t j);
+  // PWM 0 and torque off for the joint's servos with this tick's writes.
+  void torque_off_next_tick(uint8_t j);
   // Ends a MOTOR_DRIVE: PWM 0 with this tick's writes, then torque off.
   void stop_drive(uint8_t j, const char* why);
   void run_drive(uint8_t j, uint32_t now_us, const control::JointTelemetry& t);
