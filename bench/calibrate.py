@@ -17,9 +17,10 @@ of a joint read the shaft. What that makes observable, and how each step uses it
   bouncing), a common u_o ramp moves the shaft once every gear slides: the joint's
   breakaway as the closed loop meets it;
 - backlash: motor i's gear held still (PWM against the coming contact, below its
-  breakaway) while the others push the shaft slowly from one of its faces to the other:
-  the travel between the two stops is that motor's dead band (a little long: the soft
-  contacts are pressed at each stop);
+  breakaway) while the others, clamping the shaft, turn it from one of its faces to the
+  other: the travel between the faces is that motor's dead band, each face read where
+  the shaft stands on it unloaded as it leaves (a soft contact read on arrival is
+  pressed), at three joint angles so that the encoder's count is split;
 - a free single-servo shaft offers neither (nothing clamps or holds it): offsets only.
 """
 
@@ -30,7 +31,7 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from aharobot.board import JointState
@@ -49,6 +50,11 @@ STEPS = ("signs", "offsets", "stiction", "backlash", "bias")
 TOLERATED_FAULTS = m.JointFault.ENCODER_DISAGREE | m.JointFault.MOUNT_SIGN
 DRIVE_DEADLINE_S = 0.3  # each tick's MOTOR_DRIVE holds this long if the host falls silent
 
+LIMIT_CYCLE_OK_COUNTS = 2.01  # bias: p-p within 2 counts (+ float rounding) is no limit cycle
+GLIDE = 0.9  # backlash: u_o while the shaft moves, of what broke it loose (near sliding)
+STALL_TICKS = 20  # backlash: a shaft reading this long unchanged has stopped
+TURN_COUNTS = 5.0  # backlash: the joint turns this far between samples
+
 
 class CalibrationError(AhaError):
     """A step stopped: fault, time limit, unexpected motion, or a reading that makes no sense."""
@@ -64,7 +70,7 @@ class Limits:
     ramp_pwm_per_tick: float = 1.0  # stiction ramp
     sign_ramp_pwm_per_tick: float = 2.0
     repeats: int = 3  # stiction samples per motor and direction
-    backlash_repeats: int = 2
+    backlash_positions: int = 3  # dead band samples are taken at this many joint angles
 
 
 @dataclass
@@ -443,6 +449,62 @@ def _bias_signs(rig: JointRig, result: Calibration) -> list[int]:
     return [r.mount * int(mc.bias) for r, mc in zip(result.motors, rig.config.motors, strict=True)]
 
 
+class _Clamp:
+    """The two bias groups press the shaft between them (u_k = m_k u_o + m_k b_k P_k, P
+    ramped in over 20 ticks), so no gear has play to cross and the shaft cannot coast
+    or bounce; drive(u_o) turns the clamped shaft, release() ramps P out and lets go.
+    With `held` one motor is left out of the clamp and holds its gear still (PWM `hold`
+    against the direction `against`); the smaller group presses harder so the two
+    groups still balance."""
+
+    def __init__(
+        self,
+        rig: JointRig,
+        stream: Any,
+        result: Calibration,
+        held: int | None = None,
+        hold: float = 0.0,
+        against: int = 1,
+    ) -> None:
+        self.rig, self.stream = rig, stream
+        self.mounts = _mounts(result)
+        self.signs = _bias_signs(rig, result)
+        self.held, self.hold = held, hold
+        self.level = min(120.0, 0.5 * rig.max_pwm)
+        members = [k for k in range(rig.n) if k != held]
+        side = [sk * mk for sk, mk in zip(self.signs, self.mounts, strict=True)]
+        groups = {g: sum(1 for k in members if side[k] == g) for g in (1, -1)}
+        larger = max(groups.values())
+        self.share = [larger / groups[side[k]] if k != held else 0.0 for k in range(rig.n)]
+        for k in range(20):
+            self.drive(0.0, against, self.level * (k + 1) / 20)
+        for _ in range(10):
+            self.drive(0.0, against)
+
+    @staticmethod
+    def possible(rig: JointRig, result: Calibration, held: int | None = None) -> bool:
+        """Both bias groups keep a motor."""
+        signs, mounts = _bias_signs(rig, result), _mounts(result)
+        joint_signs = {signs[k] * mounts[k] for k in range(rig.n) if k != held}
+        return joint_signs == {1, -1}
+
+    def drive(self, u_o: float, against: int = 1, p: float | None = None) -> None:
+        p = self.level if p is None else p
+        pwm = [
+            mk * u_o + sk * p * share
+            for mk, sk, share in zip(self.mounts, self.signs, self.share, strict=True)
+        ]
+        if self.held is not None:
+            pwm[self.held] = -self.mounts[self.held] * against * self.hold
+        self.rig.drive(self.stream, pwm)
+
+    def release(self, against: int = 1, torque_off: bool = True) -> None:
+        for k in range(20):
+            self.drive(0.0, against, self.level * (19 - k) / 20)
+        if torque_off:
+            self.rig.release(self.stream, 3)
+
+
 def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
     """The joint's breakaway in u_o, the PWM every motor adds in the joint's direction,
     as the closed loop drives it: the motors first clamp the shaft between the two bias
@@ -461,16 +523,7 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
         return
     lim = rig.limits
     mounts = _mounts(result)
-    signs = _bias_signs(rig, result)
-    clamp = min(120.0, 0.5 * rig.max_pwm)
-
-    def pwm(u_o: float, p: float) -> list[float]:
-        return [mk * u_o + sk * p for mk, sk in zip(mounts, signs, strict=True)]
-
-    for k in range(20):
-        rig.drive(stream, pwm(0.0, clamp * (k + 1) / 20))
-    for _ in range(10):
-        rig.drive(stream, pwm(0.0, clamp))
+    clamp = _Clamp(rig, stream, result)
     origin_all = rig.raw()
     for repeat in range(lim.repeats + 1):
         for direction in (1, -1):
@@ -478,45 +531,122 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
             u = 0.0
             while direction * rig.shaft(mounts, origin) < 1.0:
                 u += 0.5 * lim.ramp_pwm_per_tick
-                if u > clamp - 10:
+                if u > clamp.level - 10:
                     raise CalibrationError(f"{rig.joint}: no breakaway below u_o {u:.0f} PWM")
-                rig.drive(stream, pwm(direction * u, clamp))
+                clamp.drive(direction * u)
                 rig.check_travel(origin_all, "stiction")
             if repeat > 0:  # the first pair only works the clamp's residual stress out
                 result.breakaway_pwm.append(round(u, 1))
             for _ in range(10):
-                rig.drive(stream, pwm(0.0, clamp))
-    for k in range(20):
-        rig.drive(stream, pwm(0.0, clamp * (19 - k) / 20))
-    rig.release(stream, 3)
+                clamp.drive(0.0)
+    clamp.release()
     samples = result.breakaway_pwm
     # The median, not the smallest: a low sample is stress a drive before left locked in
     # the gear contacts (seen after the signs step over a serial link: 18 to 52 among ~60s).
     result.u_s = math.floor(0.9 * float(np.median(samples)))
 
 
-def _arrival(readings: list[float], quiet: int = 4) -> float:
-    """Where the shaft arrived at the face it ends on: of the final readings that stay
-    within 1 count of the last, the value of the first run of `quiet` equal readings
-    (the shaft at rest there, before the rising push compresses the contact further)."""
-    last = readings[-1]
-    k = len(readings) - 1
-    while k > 0 and abs(readings[k - 1] - last) <= 1.0:
-        k -= 1
-    tail = readings[k:]
-    for j in range(len(tail) - quiet + 1):
-        if all(x == tail[j] for x in tail[j : j + quiet]):
-            return tail[j]
-    return last
+class _Push(NamedTuple):
+    """One push of the clamped shaft, joint-frame counts from the step's origin."""
+
+    left: float  # where it stood unloaded against the face it started from
+    arrived: float | None  # where it stopped on the held gear's other face
+
+
+def _push(
+    rig: JointRig,
+    clamp: _Clamp,
+    direction: int,
+    origin: np.ndarray,
+    u_top: float,
+    arrive: bool = True,
+) -> _Push:
+    """The clamped shaft (every motor but the held one) is turned in `direction` from
+    the held gear's face it rests on to the other one.
+
+    Leaving: u_o ramps from 0. The contact pressed at the last face unloads first while
+    the clamp's gears still stick, and the shaft stands on that face unloaded until
+    they break loose (their static friction is above their sliding friction): that
+    stand (see _unloaded) is the face as `left`.
+    Arriving: u_o drops to GLIDE of the breakaway level (near sliding: the shaft goes on
+    slowly) and ramps again whenever the shaft has gained nothing for STALL_TICKS; the
+    first stall is the face unless the shaft then travels on 2 counts (a friction
+    stall); the push ends at u_top, above any breakaway, so the next push leaves a
+    face, not a friction stall. `arrived` (pressed) only checks that the shaft stayed.
+    The held motor keeps holding against the last contact until the shaft has left it
+    (turning its hold round while that contact is loaded would drag its gear), then
+    against the coming one."""
+    mounts = clamp.mounts
+    rate = 0.5 * rig.limits.ramp_pwm_per_tick
+    against = -direction
+    leave_from = direction * rig.shaft(mounts, origin)
+    u, left, at_top = 0.0, None, 0
+    readings: list[float] = []
+    levels: list[float] = []  # u_o at each reading, while leaving
+    peak, peak_at = -math.inf, 0  # the farthest reading and when it was first seen
+    face: float | None = None  # the first stall's reading, until the shaft travels on
+    ramping = False
+    budget = int(8 * u_top / rate) + 30 * rig.limits.max_travel_counts
+    for tick in range(budget):
+        clamp.drive(direction * u, against)
+        rig.check_travel(origin, "backlash")
+        x = direction * rig.shaft(mounts, origin)
+        if left is None:
+            if x - leave_from >= 2.0:
+                left = direction * _unloaded(readings, levels, GLIDE * u)
+                if not arrive:
+                    return _Push(left, None)
+                against, u = direction, GLIDE * u
+            elif u < u_top:
+                u = min(u_top, u + rate)
+            elif (at_top := at_top + 1) > 2 * STALL_TICKS:
+                break
+            readings.append(x)
+            levels.append(u)
+            peak, peak_at = max(peak, x), tick
+            continue
+        readings.append(x)
+        if x > peak:  # it moved on
+            peak, peak_at = x, tick
+            if ramping:
+                ramping, u = False, GLIDE * u
+            if face is not None and x >= face + 2.0:
+                face = None  # it travelled on: that stall was friction, not the face
+        if tick - peak_at >= STALL_TICKS:
+            if face is None:
+                face = float(np.mean(readings[-STALL_TICKS:]))
+            if u >= u_top:
+                return _Push(left, direction * face)
+            ramping = True
+        if ramping:  # the face was read, this only tells a face from a friction stall
+            u = min(u_top, u + rate)
+    raise CalibrationError(
+        f"{rig.joint}: the shaft did not move between the held gear's faces (backlash, u_o {u:.0f})"
+    )
+
+
+def _unloaded(readings: list[float], levels: list[float], sliding: float) -> float:
+    """Where the shaft stood on the face it left: the mean reading from u_o = `sliding`
+    (the pressed contact has let go once the clamp's gears could slide back: its load
+    is then below their sliding friction) to 8 ticks before it had moved 2 counts (it
+    starts to move a few ticks before that)."""
+    start = next((k for k, u in enumerate(levels) if u >= sliding), len(levels) - 1)
+    window = readings[start : max(start + 1, len(readings) - 8)]
+    return float(np.mean(window))
 
 
 def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
     """Per motor i: its gear is held still (PWM against the contact to come, 80 % of the
     smallest breakaway sample: below its own static friction, which it adds to) while the
-    other motors push the shaft from one of its faces to the other and back. Each push
-    ramps to 1.4 x the median breakaway (past every other gear's breakaway, short of what
-    would drag the held gear) and holds there: the shaft's arrival at motor i's face is the
-    stop; the travel between successive stops is motor i's dead band."""
+    other motors, clamping the shaft between their two bias groups, turn it from one of
+    the held gear's faces to the other and back; the travel between the faces is motor
+    i's dead band. The clamp keeps the shaft from coasting or bouncing off a face. Each
+    face is read where the shaft stood on it unloaded, as it left (see _push): a face
+    read on arrival is pressed by the push (0.1 to 0.4 count in the simulator). The
+    encoder resolves a count, so one travel is off by up to one from quantisation
+    alone: between samples the whole clamp turns the joint a few counts, which puts the
+    faces at another fraction of a count, and the mean over the samples resolves less
+    than a count."""
     n = rig.n
     if n == 1:
         result.notes.append(
@@ -526,61 +656,72 @@ def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
         return
     if not result.breakaway_pwm:
         raise CalibrationError(f"{rig.joint}: backlash needs the stiction step first")
-    mounts = _mounts(result)
+    lim = rig.limits
     samples = result.breakaway_pwm
     hold = 0.8 * min(samples)
-    top = min(1.25 * max(samples), float(rig.max_pwm))
-    rate = rig.limits.ramp_pwm_per_tick
+    u_top = min(1.3 * max(samples), float(rig.max_pwm))
+    turns = 0
     for i, r in enumerate(result.motors):
-        origin = rig.raw()
-        stops: list[float] = []
-        for phase in range(2 * rig.limits.backlash_repeats + 1):
-            direction = 1 if phase % 2 == 0 else -1
-
-            def pwm_of(
-                level: float, against: int, direction: int = direction, i: int = i
-            ) -> list[float]:
-                out = [mounts[k] * direction * level for k in range(n)]
-                out[i] = -mounts[i] * against * hold
-                return out
-
-            # Motor i keeps holding against the last contact until the shaft has left it
-            # (turning its hold round while that contact is loaded would drag its gear).
-            against = -direction if stops else direction
-            leave_from = direction * rig.shaft(mounts, origin)
-            readings: list[float] = []
-            level, frozen, still = 0.0, False, 0
-            while level < top + 15 * rate:
-                rig.drive(stream, pwm_of(min(level, top), against))
-                rig.check_travel(origin, f"backlash, motor {i}")
-                readings.append(direction * rig.shaft(mounts, origin))
-                if against != direction and readings[-1] - leave_from >= 2.0:
-                    against = direction  # on the way: hold against the contact to come
-                # Once the shaft moves, the level drops back to 90 % (sliding needs less than
-                # breaking away) and stays there until the shaft stops: a slow arrival, as
-                # the contact is soft and a fast one runs into the face by counts.
-                if not frozen and against == direction and readings[-1] - leave_from >= 2.0:
-                    frozen = True
-                    level *= 0.85
-                still = still + 1 if len(readings) > 1 and readings[-1] == readings[-2] else 0
-                if frozen and still < 6 and level < top:
-                    continue
-                level += rate
-            if against != direction:
-                raise CalibrationError(
-                    f"{rig.joint}: the other motors did not move the shaft (backlash, motor {i})"
-                )
-            stops.append(direction * _arrival(readings))
-            for _ in range(3):  # the others let go; motor i keeps holding
-                rig.drive(stream, pwm_of(0.0, direction))
-        _settle(rig, stream)
-        # The first stop may be a face the shaft was already resting on: skip it.
-        travel = [abs(a - b) for a, b in itertools.pairwise(stops[1:])]
-        if max(travel) > 0.5 * rig.limits.max_travel_counts:
-            raise CalibrationError(
-                f"{rig.joint}: servo {r.servo_id} did not hold the shaft ({travel})"
+        if not _Clamp.possible(rig, result, held=i):
+            result.notes.append(
+                f"backlash: without servo {r.servo_id} one bias group is empty, nothing "
+                "clamps the shaft: not measured"
             )
-        r.dead_band_counts.extend(travel)
+            continue
+        rig.progress(f"{rig.joint}: backlash, servo {r.servo_id}")
+        # After a clamp the held gear rests on the shaft from the side it pressed: the
+        # first push goes away from it.
+        first = _bias_signs(rig, result)[i] * _mounts(result)[i]
+        for _ in range(lim.backlash_positions):
+            origin = rig.raw()
+            clamp = _Clamp(rig, stream, result, held=i, hold=hold, against=-first)
+            faces: list[float] = []
+            arrived: float | None = None
+            for phase in range(4):
+                direction = first if phase % 2 == 0 else -first
+                push = _push(rig, clamp, direction, origin, u_top, arrive=phase < 3)
+                if arrived is not None:
+                    if abs(push.left - arrived) > 3.0:
+                        raise CalibrationError(
+                            f"{rig.joint}: the shaft moved on servo {r.servo_id}'s face "
+                            f"({arrived:.0f} -> {push.left:.0f} counts; backlash)"
+                        )
+                    faces.append(push.left)
+                arrived = push.arrived
+                for _ in range(10):  # u_o back to 0; the held motor keeps holding
+                    clamp.drive(0.0, direction)
+            clamp.release(against=direction, torque_off=False)
+            travel = [abs(a - b) for a, b in itertools.pairwise(faces)]
+            if max(travel) > 0.5 * lim.max_travel_counts:
+                raise CalibrationError(
+                    f"{rig.joint}: servo {r.servo_id} did not hold the shaft ({travel})"
+                )
+            r.dead_band_counts.extend(travel)
+            _turn_joint(rig, stream, result, turns)
+            turns += 1
+
+
+def _turn_joint(rig: JointRig, stream: Any, result: Calibration, turn: int) -> None:
+    """Turn the joint a few counts with the shaft clamped (as for the stiction ramp: a
+    free shaft would coast on), so the gear faces rest at another fraction of an
+    encoder count: the turn goes on for a different number of ticks after the count
+    that ends it (stopping right at that count would put them at the same fraction)."""
+    direction = 1 if turn % 2 == 0 else -1
+    mounts = _mounts(result)
+    clamp = _Clamp(rig, stream, result)
+    origin = rig.raw()
+    u = 0.0
+    while direction * rig.shaft(mounts, origin) < TURN_COUNTS:
+        u += 0.5 * rig.limits.ramp_pwm_per_tick
+        if u > clamp.level - 10:
+            raise CalibrationError(f"{rig.joint}: the joint did not turn (backlash)")
+        clamp.drive(direction * u)
+        rig.check_travel(origin, "backlash, turning the joint")
+    for _ in range(5 * turn % 11):
+        clamp.drive(direction * u)
+    for k in range(10):
+        clamp.drive(direction * u * (9 - k) / 10)
+    clamp.release()
 
 
 def _bias(session: Session, rig: JointRig, result: Calibration, kp: float | None) -> None:
@@ -603,6 +744,9 @@ def _bias(session: Session, rig: JointRig, result: Calibration, kp: float | None
         session.configure(rig.joint)  # remember the original for restore()
         board.disable(rig.joint)
         board.set_joint_config(config)
+        # A joint driven with wrong configured signs has latched encoder_disagree; these
+        # are the signs found.
+        board.clear_fault(rig.joint)
         try:
             trace = session.run(rig.joint, exp.offsets)
         finally:
@@ -616,7 +760,7 @@ def _bias(session: Session, rig: JointRig, result: Calibration, kp: float | None
     ladder = [0, 10, 20, 30, 40, 60, 80, 100, 130, 160, 200, 250, 300, 400]
     found = None
     for u_b in (b for b in ladder if b <= ceiling):
-        if limit_cycle(u_b) <= 2.0:
+        if limit_cycle(u_b) <= LIMIT_CYCLE_OK_COUNTS:
             found = u_b
             break
     if found is None:
@@ -625,7 +769,7 @@ def _bias(session: Session, rig: JointRig, result: Calibration, kp: float | None
             f"({result.bias_trials})"
         )
     proposed = min(math.ceil(max(found, 10) * 1.25), ceiling)
-    if limit_cycle(proposed) > 2.0:
+    if limit_cycle(proposed) > LIMIT_CYCLE_OK_COUNTS:
         raise CalibrationError(
             f"{rig.joint}: u_b {proposed} failed the re-check ({result.bias_trials})"
         )

@@ -2,19 +2,25 @@
 
     python -m aharobot.bench.calibration_accuracy [--joint elbow] [--more]
 
-SIMULATED: each plant is the default STS3215 model with the overrides printed; the
-"true" breakaway is each servo's static friction in PWM, the true dead band its gap.
+SIMULATED: each plant is the default STS3215 model with the overrides printed. True
+values: each servo's gap (its dead band) and static friction in PWM; the joint's
+breakaway is u_o at which the counter-driven joint (bias groups pressing with 120 PWM
+each) moves a count on the plant itself (sim/validation.py).
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from typing import TYPE_CHECKING
 
 from aharobot.units import RAD_PER_COUNT
 
 from .calibrate import run_calibration
 from .session import Session, SimSetup
+
+if TYPE_CHECKING:
+    from aharobot.sim.plant import BoardPlant
 
 PLANTS = {
     "default": SimSetup(),
@@ -34,30 +40,58 @@ MORE_PLANTS = {
 }
 
 
-def measure(name: str, setup: SimSetup, joint: str) -> None:
+def joint_breakaway_pwm(setup: SimSetup, joint: str, bias_signs: list[int]) -> float:
+    """The counter-driven joint's true breakaway in u_o, on a fresh plant of `setup`."""
+    from aharobot.sim.plant import BoardPlant
+    from aharobot.sim.validation import counter_driven_breakaway_pwm
+
+    return counter_driven_breakaway_pwm(
+        lambda: BoardPlant(setup.board_spec(), setup.params()), joint, bias_signs
+    )
+
+
+def servo_breakaway_pwm(setup: SimSetup, plant: BoardPlant, servo_id: int) -> float:
+    """A servo's true static friction, in PWM at standstill."""
+    params = setup.params()
+    scale = plant.friction_scale[plant.index(servo_id)]
+    return params.torque_to_pwm(params.friction.static_Nm * scale)
+
+
+def measure(name: str, setup: SimSetup, joint: str, errors: dict[str, list[float]]) -> None:
     t0 = time.perf_counter()
     with Session.sim(setup) as session:
         result = run_calibration(session, joint)
         plant = session.sil.sim.plant
-        params = setup.params()
         print(f"\n{name}: {setup.label()}  ({time.perf_counter() - t0:.1f} s wall)")
-        print("  servo  mount found/true  dead band found/true (counts)  breakaway true (PWM)")
+        print(
+            "  servo  mount found/true  dead band found/true, error (counts)  breakaway true "
+            "(PWM)  dead band samples"
+        )
         breakaways = []
         for r in result.motors:
             i = plant.index(r.servo_id)
             gap = plant.gap_rad[i] / RAD_PER_COUNT
-            b = params.torque_to_pwm(params.friction.static_Nm * plant.friction_scale[i])
+            b = servo_breakaway_pwm(setup, plant, r.servo_id)
             breakaways.append(b)
+            errors["signs"].append(float(r.mount == int(plant.mount[i])))
             band = r.dead_band_mean_counts
-            band_text = f"{band:5.1f}" if band is not None else "  n/a"
+            if band is not None:
+                errors["dead band"].append(band - gap)
+            band_text = "n/a" if band is None else f"{band:5.2f} / {gap:5.2f}, {band - gap:+5.2f}"
+            samples = " ".join(f"{x:.1f}" for x in r.dead_band_counts)
             print(
                 f"  {r.servo_id:5d}  {r.mount:+d}/{int(plant.mount[i]):+d}"
-                f"            {band_text} / {gap:5.2f}                  {b:5.1f}"
+                f"            {band_text:>23}                {b:5.1f}  {samples}"
             )
         b_min = min(breakaways)
+        b_joint = joint_breakaway_pwm(setup, joint, [int(mc.bias) for mc in result.original.motors])
+        assert result.u_s is not None
+        errors["u_s / joint"].append(result.u_s / b_joint)
+        errors["u_s / smallest servo"].append(result.u_s / b_min)
         print(
-            f"  u_s {result.u_s} (breakaway samples {result.breakaway_pwm}); smallest "
-            f"servo breakaway {b_min:.1f}: u_s = {result.u_s / b_min:.2f} of it"
+            f"  u_s {result.u_s} (joint breakaway samples {result.breakaway_pwm}); true joint "
+            f"breakaway {b_joint:.1f}: u_s = {result.u_s / b_joint:.2f} of it; smallest servo "
+            f"breakaway {b_min:.1f}: {result.u_s / b_min:.2f} of it"
         )
         trials = ", ".join(f"{u}: {pp:.0f}" for u, pp in result.bias_trials)
         print(f"  u_b {result.u_b} (trials, u_b: limit cycle p-p counts: {trials})")
@@ -69,8 +103,24 @@ def main() -> None:
     p.add_argument("--more", action="store_true", help="also five plants it was not tuned on")
     a = p.parse_args()
     plants = {**PLANTS, **MORE_PLANTS} if a.more else PLANTS
+    errors: dict[str, list[float]] = {
+        "signs": [],
+        "dead band": [],
+        "u_s / joint": [],
+        "u_s / smallest servo": [],
+    }
     for name, setup in plants.items():
-        measure(name, setup, a.joint)
+        measure(name, setup, a.joint, errors)
+    signs = errors.pop("signs")
+    print(f"\nover {len(plants)} plants: signs {int(sum(signs))}/{len(signs)} right")
+    band = errors.pop("dead band")
+    within = sum(abs(e) <= 1.0 for e in band)
+    print(
+        f"  dead band - true gap: {min(band):+.2f} .. {max(band):+.2f} counts "
+        f"(mean {sum(band) / len(band):+.2f}), {within}/{len(band)} within 1 count"
+    )
+    for what, ratios in errors.items():
+        print(f"  {what}: {min(ratios):.2f} .. {max(ratios):.2f}")
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ The tests assert on them; `python -m aharobot.sim.validation` prints them.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from .params import Sts3215Params, default_params
@@ -62,6 +63,69 @@ def breakaway_pwm(params: Sts3215Params | None = None, ramp_pwm_per_s: float = 2
         plant.drive_pwm(SERVO, pwm)
         plant.step(0.001)
     return pwm
+
+
+def counter_driven_breakaway_pwm(
+    make_plant: Callable[[], BoardPlant],
+    joint: str,
+    bias_signs: Sequence[int],
+    clamp_pwm: float = 120.0,
+    threshold_counts: float = 1.0,
+    ramp_pwm_per_tick: float = 0.1,
+    tick_s: float = 0.015,
+) -> float:
+    """u_o (PWM every motor of `joint` adds in the joint's direction) at which the joint,
+    its two bias groups pressing against each other with `clamp_pwm` each
+    (u_i = m_i (u_o + b_i clamp_pwm), b_i = `bias_signs`, joint frame), first moves
+    `threshold_counts` of true shaft angle: the breakaway the counter-driven loop meets,
+    which its dither u_s is to stay under. The smaller of the two directions, each from
+    a fresh plant. A count, not less: the clamp's soft contacts let the shaft creep a
+    fraction of a count well below it."""
+    return min(
+        _clamped_ramp(
+            make_plant(),
+            joint,
+            bias_signs,
+            d,
+            clamp_pwm,
+            threshold_counts,
+            ramp_pwm_per_tick,
+            tick_s,
+        )
+        for d in (1, -1)
+    )
+
+
+def _clamped_ramp(
+    plant: BoardPlant,
+    joint: str,
+    bias_signs: Sequence[int],
+    direction: int,
+    clamp_pwm: float,
+    threshold_counts: float,
+    ramp_pwm_per_tick: float,
+    tick_s: float,
+) -> float:
+    j = plant.joint_index(joint)
+    ids = [sid for k, sid in enumerate(plant.servo_ids) if plant.joint_of[k] == j]
+    mounts = [float(plant.mount[plant.index(sid)]) for sid in ids]
+
+    def drive(u_o: float, p: float) -> None:
+        for sid, m, b in zip(ids, mounts, bias_signs, strict=True):
+            plant.drive_pwm(sid, m * (u_o + b * p))
+        plant.step(tick_s)
+
+    for k in range(60):
+        drive(0.0, clamp_pwm * min(1.0, (k + 1) / 20))
+    threshold_rad = threshold_counts / plant.params.encoder.counts_per_rad
+    start = plant.joint_angle_rad(joint)
+    u = 0.0
+    while abs(plant.joint_angle_rad(joint) - start) < threshold_rad:
+        u += ramp_pwm_per_tick
+        if u > clamp_pwm:
+            raise RuntimeError(f"{joint}: no breakaway below the clamp ({clamp_pwm} PWM)")
+        drive(direction * u, clamp_pwm)
+    return u
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from aharobot.bench import calibrate as cal
 from aharobot.bench import calibrate_cli
+from aharobot.bench import calibration_accuracy as accuracy
 from aharobot.bench.session import Session, SimSetup
 from aharobot.config_file import load_config_file
 from aharobot.errors import BoardError
@@ -77,18 +78,19 @@ def test_offsets_make_every_encoder_agree_and_keep_the_joint_zero() -> None:
 
 
 @pytest.mark.parametrize("friction_scale", [0.85, 1.0, 1.2])
-def test_u_s_lies_below_the_smallest_simulated_breakaway(friction_scale: float) -> None:
+def test_u_s_lies_just_below_the_simulated_breakaway(friction_scale: float) -> None:
     setup = SimSetup(friction_scale=friction_scale, seed=2)
     with Session.sim(setup) as session:
         result = cal.run_calibration(session, "elbow", ["signs", "stiction"])
         plant = session.sil.sim.plant
-        params = setup.params()
-        scales = [plant.friction_scale[plant.index(sid)] for sid in ELBOW]
-        breakaway = min(params.torque_to_pwm(params.friction.static_Nm * s) for s in scales)
-        assert result.u_s is not None
-        assert result.u_s < breakaway
-        # Near it, as the dither must be (measured 0.83-0.99 of it over nine plants).
-        assert result.u_s > 0.8 * breakaway
+        biases = [int(mc.bias) for mc in result.original.motors]
+    joint = accuracy.joint_breakaway_pwm(setup, "elbow", biases)
+    smallest = min(accuracy.servo_breakaway_pwm(setup, plant, sid) for sid in ELBOW)
+    assert result.u_s is not None
+    # Below the breakaway the counter-driven loop meets and within 15 % of it (0.85-0.94
+    # over nine plants), and below every servo's own, so the dither moves no gear alone.
+    assert 0.85 * joint <= result.u_s < joint, (result.u_s, joint)
+    assert result.u_s < smallest, (result.u_s, smallest)
 
 
 @pytest.mark.parametrize(
@@ -108,9 +110,8 @@ def test_dead_band_of_each_motor_is_near_its_simulated_gap(setup: SimSetup) -> N
             gap_counts = plant.gap_rad[plant.index(r.servo_id)] / RAD_PER_COUNT
             band = r.dead_band_mean_counts
             assert band is not None
-            # The soft contact pressed by the pushing motors reads long: measured -0.5 to
-            # +2.6 counts over nine plants (the goal is 1); never a whole gap off.
-            assert gap_counts - 0.5 <= band <= gap_counts + 2.5, (r.servo_id, band, gap_counts)
+            # Measured -0.33 to +0.74 counts off over nine plants.
+            assert abs(band - gap_counts) <= 1.0, (r.servo_id, band, gap_counts)
 
 
 def test_the_proposed_bias_removes_the_limit_cycle() -> None:
