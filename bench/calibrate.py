@@ -664,8 +664,8 @@ def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
     for i, r in enumerate(result.motors):
         if not _Clamp.possible(rig, result, held=i):
             result.notes.append(
-                f"backlash: without servo {r.servo_id} one bias group is empty, nothing "
-                "clamps the shaft: not measured"
+                f"backlash: with servo {r.servo_id} holding, one bias group is left empty: "
+                "nothing clamps the shaft (a free shaft bounces off the faces), not measured"
             )
             continue
         rig.progress(f"{rig.joint}: backlash, servo {r.servo_id}")
