@@ -242,6 +242,34 @@ def test_counter_drive_preload_closes_both_gaps_and_holds_the_joint():
     assert abs(plant.joint_velocity_rad_s("j")) < 1e-6
 
 
+def test_counter_driven_breakaway_lies_near_the_servos_static_friction_and_scales_with_it():
+    def breakaway(friction_scale):
+        params = default_params()
+        if friction_scale != 1.0:
+            fr = params.friction
+            params = params.with_overrides(
+                {
+                    "friction": {
+                        "static_Nm": fr.static_Nm * friction_scale,
+                        "coulomb_Nm": fr.coulomb_Nm * friction_scale,
+                    }
+                }
+            )
+        spec = BoardSpec("b", (counter_driven_joint("j", (1, 2, 3, 4), 0.035),))
+        found = validation.counter_driven_breakaway_pwm(
+            lambda: BoardPlant(spec, params), "j", (1, -1, 1, -1)
+        )
+        plant = BoardPlant(spec, params)
+        static = [params.torque_to_pwm(params.friction.static_Nm * s) for s in plant.friction_scale]
+        return found, float(np.mean(static))
+
+    nominal, mean_static = breakaway(1.0)
+    # Every gear has to slide; the soft contacts give a little of the count first.
+    assert 0.8 * mean_static < nominal < 1.05 * mean_static
+    more, _ = breakaway(1.3)
+    assert more / nominal == pytest.approx(1.3, rel=0.1)
+
+
 def test_thermal_model_heats_a_stalled_servo():
     p = default_params()
     plant = one_servo(link_inertia=1e3)  # a link too heavy to move: the motor stalls
