@@ -51,8 +51,12 @@ TOLERATED_FAULTS = m.JointFault.ENCODER_DISAGREE | m.JointFault.MOUNT_SIGN
 DRIVE_DEADLINE_S = 0.3  # each tick's MOTOR_DRIVE holds this long if the host falls silent
 
 LIMIT_CYCLE_OK_COUNTS = 2.01  # bias: p-p within 2 counts (+ float rounding) is no limit cycle
+U_S_OF_BREAKAWAY = 0.88  # stiction: u_s, of the median breakaway sample
 GLIDE = 0.9  # backlash: u_o while the shaft moves, of what broke it loose (near sliding)
 STALL_TICKS = 20  # backlash: a shaft reading this long unchanged has stopped
+# stiction: motion that is the gears sliding (a count can be the soft contacts creeping
+# or a reading flipping at a count boundary)
+BREAKAWAY_COUNTS = 2.0
 TURN_COUNTS = 5.0  # backlash: the joint turns this far between samples
 
 
@@ -510,9 +514,10 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
     as the closed loop drives it: the motors first clamp the shaft between the two bias
     groups (u_i = m_i (u_o + b_i P), P above any breakaway, ramped in), so no gear has
     play to cross and the shaft cannot bounce; then u_o ramps slowly until the shaft has
-    moved a count, in both directions, a few times (after one pair that works the clamp
-    in). To move, every gear must slide, so this is close to the motors' mean static
-    friction. u_s goes 10 % below the median.
+    moved BREAKAWAY_COUNTS, in both directions, a few times (after one pair that works
+    the clamp in). To move, every gear must slide, so this is close to the motors' mean
+    static friction. u_s is U_S_OF_BREAKAWAY of the median: 12 % below it, which the
+    sample scatter (about +-5 %) keeps below the joint's true breakaway and within 15 %.
     One motor: not measured - nothing can clamp the shaft, so a sample would include
     crossing the play or a shaft still coasting; the configured u_s is kept."""
     if rig.n == 1:
@@ -529,7 +534,7 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
         for direction in (1, -1):
             origin = rig.raw()
             u = 0.0
-            while direction * rig.shaft(mounts, origin) < 1.0:
+            while direction * rig.shaft(mounts, origin) < BREAKAWAY_COUNTS:
                 u += 0.5 * lim.ramp_pwm_per_tick
                 if u > clamp.level - 10:
                     raise CalibrationError(f"{rig.joint}: no breakaway below u_o {u:.0f} PWM")
@@ -543,7 +548,7 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
     samples = result.breakaway_pwm
     # The median, not the smallest: a low sample is stress a drive before left locked in
     # the gear contacts (seen after the signs step over a serial link: 18 to 52 among ~60s).
-    result.u_s = math.floor(0.9 * float(np.median(samples)))
+    result.u_s = math.floor(U_S_OF_BREAKAWAY * float(np.median(samples)))
 
 
 class _Push(NamedTuple):
@@ -659,7 +664,7 @@ def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
     lim = rig.limits
     samples = result.breakaway_pwm
     hold = 0.8 * min(samples)
-    u_top = min(1.3 * max(samples), float(rig.max_pwm))
+    u_top = min(1.2 * max(samples), float(rig.max_pwm))
     turns = 0
     for i, r in enumerate(result.motors):
         if not _Clamp.possible(rig, result, held=i):

@@ -1,16 +1,18 @@
 """Calibration results against the true simulated parameters, over several plants.
 
     python -m aharobot.bench.calibration_accuracy [--joint elbow] [--more]
+        [--random N [--random-seed S] [--only-random]]
 
 SIMULATED: each plant is the default STS3215 model with the overrides printed. True
 values: each servo's gap (its dead band) and static friction in PWM; the joint's
 breakaway is u_o at which the counter-driven joint (bias groups pressing with 120 PWM
-each) moves a count on the plant itself (sim/validation.py).
+each) moves two counts on the plant itself (sim/validation.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import random
 import time
 from typing import TYPE_CHECKING
 
@@ -30,7 +32,7 @@ PLANTS = {
 }
 
 
-# Plants the procedure was not tuned on.
+# Five more, first run after the procedure was written.
 MORE_PLANTS = {
     "seed 7": SimSetup(seed=7),
     "seed 11, friction x0.9": SimSetup(seed=11, friction_scale=0.9),
@@ -38,6 +40,27 @@ MORE_PLANTS = {
     "seed 21": SimSetup(seed=21),
     "seed 33, friction x1.3": SimSetup(seed=33, friction_scale=1.3),
 }
+
+
+def random_plants(count: int, seed: int) -> dict[str, SimSetup]:
+    """`count` plants drawn from `seed`: friction x0.8-1.3, gap 0.6-1.4 deg, each of
+    servos 9-11 mounted the other way with probability 0.3, spread seeds 40 on."""
+    rng = random.Random(seed)
+    plants = {}
+    for k in range(count):
+        setup = SimSetup(
+            seed=40 + k,
+            friction_scale=round(rng.uniform(0.8, 1.3), 2),
+            backlash_deg=round(rng.uniform(0.6, 1.4), 2),
+            flip_servos=tuple(s for s in (9, 10, 11) if rng.random() < 0.3),
+        )
+        flips = " ".join(map(str, setup.flip_servos)) or "none"
+        name = (
+            f"drawn {seed}/{k}: seed {setup.seed}, friction x{setup.friction_scale}, "
+            f"gap {setup.backlash_deg} deg, flipped {flips}"
+        )
+        plants[name] = setup
+    return plants
 
 
 def joint_breakaway_pwm(setup: SimSetup, joint: str, bias_signs: list[int]) -> float:
@@ -100,9 +123,15 @@ def measure(name: str, setup: SimSetup, joint: str, errors: dict[str, list[float
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--joint", default="elbow")
-    p.add_argument("--more", action="store_true", help="also five plants it was not tuned on")
+    p.add_argument("--more", action="store_true", help="also five more named plants")
+    p.add_argument("--random", type=int, default=0, metavar="N", help="also N drawn plants")
+    p.add_argument("--random-seed", type=int, default=2026, help="seed of the draw (2026)")
+    p.add_argument("--only-random", action="store_true", help="the drawn plants alone")
     a = p.parse_args()
-    plants = {**PLANTS, **MORE_PLANTS} if a.more else PLANTS
+    plants = {} if a.only_random else {**PLANTS, **(MORE_PLANTS if a.more else {})}
+    plants.update(random_plants(a.random, a.random_seed))
+    if not plants:
+        p.error("no plants: --only-random needs --random N")
     errors: dict[str, list[float]] = {
         "signs": [],
         "dead band": [],

@@ -70,7 +70,7 @@ def counter_driven_breakaway_pwm(
     joint: str,
     bias_signs: Sequence[int],
     clamp_pwm: float = 120.0,
-    threshold_counts: float = 1.0,
+    threshold_counts: float = 2.0,
     ramp_pwm_per_tick: float = 0.1,
     tick_s: float = 0.015,
 ) -> float:
@@ -79,8 +79,8 @@ def counter_driven_breakaway_pwm(
     (u_i = m_i (u_o + b_i clamp_pwm), b_i = `bias_signs`, joint frame), first moves
     `threshold_counts` of true shaft angle: the breakaway the counter-driven loop meets,
     which its dither u_s is to stay under. The smaller of the two directions, each from
-    a fresh plant. A count, not less: the clamp's soft contacts let the shaft creep a
-    fraction of a count well below it."""
+    a fresh plant. Two counts: the clamp's soft contacts let the shaft creep up to about
+    a count well below it; once the gears slide it goes on at once."""
     return min(
         _clamped_ramp(
             make_plant(),

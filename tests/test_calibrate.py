@@ -87,8 +87,8 @@ def test_u_s_lies_just_below_the_simulated_breakaway(friction_scale: float) -> N
     joint = accuracy.joint_breakaway_pwm(setup, "elbow", biases)
     smallest = min(accuracy.servo_breakaway_pwm(setup, plant, sid) for sid in ELBOW)
     assert result.u_s is not None
-    # Below the breakaway the counter-driven loop meets and within 15 % of it (0.85-0.94
-    # over nine plants), and below every servo's own, so the dither moves no gear alone.
+    # Below the breakaway the counter-driven loop meets and within 15 % of it (0.86-0.96
+    # over 33 plants), and below every servo's own, so the dither moves no gear alone.
     assert 0.85 * joint <= result.u_s < joint, (result.u_s, joint)
     assert result.u_s < smallest, (result.u_s, smallest)
 
@@ -110,7 +110,7 @@ def test_dead_band_of_each_motor_is_near_its_simulated_gap(setup: SimSetup) -> N
             gap_counts = plant.gap_rad[plant.index(r.servo_id)] / RAD_PER_COUNT
             band = r.dead_band_mean_counts
             assert band is not None
-            # Measured -0.33 to +0.74 counts off over nine plants.
+            # Measured -0.40 to +0.87 counts off over 33 plants.
             assert abs(band - gap_counts) <= 1.0, (r.servo_id, band, gap_counts)
 
 
