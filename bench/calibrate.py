@@ -433,21 +433,6 @@ def _offsets(rig: JointRig, stream: Any, result: Calibration, zero_here: bool) -
         r.offset_counts = round(value - r.mount * q_ref) % COUNTS_PER_REV
 
 
-def _settle(rig: JointRig, stream: Any, quiet_ticks: int = 40) -> None:
-    """Release (PWM 0, torque off) and wait until no count has changed for quiet_ticks:
-    a free shaft may bounce between the gear faces for a while."""
-    rig.release(stream, 1)
-    last, quiet = rig.raw(), 0
-    for _ in range(400):
-        rig.tick(stream)
-        now = rig.raw()
-        quiet = quiet + 1 if np.array_equal(now, last) else 0
-        last = now
-        if quiet >= quiet_ticks:
-            return
-    raise CalibrationError(f"{rig.joint}: still moving 400 ticks after release")
-
-
 def _bias_signs(rig: JointRig, result: Calibration) -> list[int]:
     """Servo-frame sign of each motor's counter-drive share: m_i * b_i."""
     return [r.mount * int(mc.bias) for r, mc in zip(result.motors, rig.config.motors, strict=True)]
@@ -502,6 +487,21 @@ class _Clamp:
             pwm[self.held] = -self.mounts[self.held] * against * self.hold
         self.rig.drive(self.stream, pwm)
 
+    def turn(self, direction: int, counts: float, travel_from: np.ndarray, what: str) -> float:
+        """Ramp u_o until the clamped shaft has moved `counts` in `direction`; returns
+        u_o then. Raises near the clamp level (the groups would let go) and on more
+        travel from `travel_from` than the limits allow."""
+        rig = self.rig
+        origin = rig.raw()
+        u = 0.0
+        while direction * rig.shaft(self.mounts, origin) < counts:
+            u += 0.5 * rig.limits.ramp_pwm_per_tick
+            if u > self.level - 10:
+                raise CalibrationError(f"{rig.joint}: no breakaway below u_o {u:.0f} PWM ({what})")
+            self.drive(direction * u)
+            rig.check_travel(travel_from, what)
+        return u
+
     def release(self, against: int = 1, torque_off: bool = True) -> None:
         for k in range(20):
             self.drive(0.0, against, self.level * (19 - k) / 20)
@@ -527,19 +527,11 @@ def _stiction(rig: JointRig, stream: Any, result: Calibration) -> None:
         )
         return
     lim = rig.limits
-    mounts = _mounts(result)
     clamp = _Clamp(rig, stream, result)
     origin_all = rig.raw()
     for repeat in range(lim.repeats + 1):
         for direction in (1, -1):
-            origin = rig.raw()
-            u = 0.0
-            while direction * rig.shaft(mounts, origin) < BREAKAWAY_COUNTS:
-                u += 0.5 * lim.ramp_pwm_per_tick
-                if u > clamp.level - 10:
-                    raise CalibrationError(f"{rig.joint}: no breakaway below u_o {u:.0f} PWM")
-                clamp.drive(direction * u)
-                rig.check_travel(origin_all, "stiction")
+            u = clamp.turn(direction, BREAKAWAY_COUNTS, origin_all, "stiction")
             if repeat > 0:  # the first pair only works the clamp's residual stress out
                 result.breakaway_pwm.append(round(u, 1))
             for _ in range(10):
@@ -712,16 +704,8 @@ def _turn_joint(rig: JointRig, stream: Any, result: Calibration, turn: int) -> N
     encoder count: the turn goes on for a different number of ticks after the count
     that ends it (stopping right at that count would put them at the same fraction)."""
     direction = 1 if turn % 2 == 0 else -1
-    mounts = _mounts(result)
     clamp = _Clamp(rig, stream, result)
-    origin = rig.raw()
-    u = 0.0
-    while direction * rig.shaft(mounts, origin) < TURN_COUNTS:
-        u += 0.5 * rig.limits.ramp_pwm_per_tick
-        if u > clamp.level - 10:
-            raise CalibrationError(f"{rig.joint}: the joint did not turn (backlash)")
-        clamp.drive(direction * u)
-        rig.check_travel(origin, "backlash, turning the joint")
+    u = clamp.turn(direction, TURN_COUNTS, rig.raw(), "backlash, turning the joint")
     for _ in range(5 * turn % 11):
         clamp.drive(direction * u)
     for k in range(10):
