@@ -433,9 +433,15 @@ def _offsets(rig: JointRig, stream: Any, result: Calibration, zero_here: bool) -
         r.offset_counts = round(value - r.mount * q_ref) % COUNTS_PER_REV
 
 
+def _joint_bias(rig: JointRig) -> list[int]:
+    """Joint-frame sign b_i of each motor's counter-drive share, as configured: the side
+    of the shaft its bias group presses from."""
+    return [int(mc.bias) for mc in rig.config.motors]
+
+
 def _bias_signs(rig: JointRig, result: Calibration) -> list[int]:
     """Servo-frame sign of each motor's counter-drive share: m_i * b_i."""
-    return [r.mount * int(mc.bias) for r, mc in zip(result.motors, rig.config.motors, strict=True)]
+    return [r.mount * b for r, b in zip(result.motors, _joint_bias(rig), strict=True)]
 
 
 class _Clamp:
@@ -461,7 +467,7 @@ class _Clamp:
         self.held, self.hold = held, hold
         self.level = min(120.0, 0.5 * rig.max_pwm)
         members = [k for k in range(rig.n) if k != held]
-        side = [sk * mk for sk, mk in zip(self.signs, self.mounts, strict=True)]
+        side = _joint_bias(rig)
         groups = {g: sum(1 for k in members if side[k] == g) for g in (1, -1)}
         larger = max(groups.values())
         self.share = [larger / groups[side[k]] if k != held else 0.0 for k in range(rig.n)]
@@ -471,11 +477,10 @@ class _Clamp:
             self.drive(0.0, against)
 
     @staticmethod
-    def possible(rig: JointRig, result: Calibration, held: int | None = None) -> bool:
+    def possible(rig: JointRig, held: int | None = None) -> bool:
         """Both bias groups keep a motor."""
-        signs, mounts = _bias_signs(rig, result), _mounts(result)
-        joint_signs = {signs[k] * mounts[k] for k in range(rig.n) if k != held}
-        return joint_signs == {1, -1}
+        side = _joint_bias(rig)
+        return {side[k] for k in range(rig.n) if k != held} == {1, -1}
 
     def drive(self, u_o: float, against: int = 1, p: float | None = None) -> None:
         p = self.level if p is None else p
@@ -600,7 +605,7 @@ def _push(
                 break
             readings.append(x)
             levels.append(u)
-            peak, peak_at = max(peak, x), tick
+            peak, peak_at = max(peak, x), tick  # the stall clock starts once it has left
             continue
         readings.append(x)
         if x > peak:  # it moved on
@@ -659,7 +664,7 @@ def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
     u_top = min(1.2 * max(samples), float(rig.max_pwm))
     turns = 0
     for i, r in enumerate(result.motors):
-        if not _Clamp.possible(rig, result, held=i):
+        if not _Clamp.possible(rig, held=i):
             result.notes.append(
                 f"backlash: with servo {r.servo_id} holding, one bias group is left empty: "
                 "nothing clamps the shaft (a free shaft bounces off the faces), not measured"
@@ -668,7 +673,7 @@ def _backlash(rig: JointRig, stream: Any, result: Calibration) -> None:
         rig.progress(f"{rig.joint}: backlash, servo {r.servo_id}")
         # After a clamp the held gear rests on the shaft from the side it pressed: the
         # first push goes away from it.
-        first = _bias_signs(rig, result)[i] * _mounts(result)[i]
+        first = _joint_bias(rig)[i]
         for _ in range(lim.backlash_positions):
             origin = rig.raw()
             clamp = _Clamp(rig, stream, result, held=i, hold=hold, against=-first)
