@@ -25,7 +25,6 @@ import time
 from dataclasses import dataclass, replace
 
 import can
-
 from aharobot.base import cansimple as cs
 from aharobot.base.cansimple import AxisError, AxisState, Command, ControlMode, InputMode
 

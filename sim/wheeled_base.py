@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import can
-
 from aharobot.base.diff_drive import DiffDriveGeometry, Pose, advance
 
 from .odrive import SUBSTEP_S, AxisParams, RealTimeRunner, SimAxis, SimODrive

@@ -22,6 +22,7 @@ an injected clock and sleep, which is how the simulator runs it in lockstep.
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import math
 import threading
@@ -390,10 +391,8 @@ class Base:
             return
         self.stop_thread()
         if idle:
-            try:
+            with contextlib.suppress(AhaError):  # a bus gone: the watchdog stops the axes
                 self.disable()
-            except AhaError:
-                pass  # the bus is gone: the watchdog stops the axes
         self._closed = True
         self.odrive.close()
 
