@@ -51,7 +51,7 @@ def plan(goal: float, x0: float, v0: float, v_max: float, a_max: float,
         raise ValueError("trajectory limits must be > 0")
     segments: list[Segment] = []
     x, v = x0, v0
-    for _ in range(3):  # at most: brake (away or over the limit), brake past the goal, run
+    for _ in range(4):  # at most: brake to the limit, brake past the goal, brake back, run
         direction = 1.0 if goal - x > 0 else -1.0 if goal - x < 0 else (-1.0 if v > 0 else 1.0)
         toward = v * direction  # speed toward the goal (negative: moving away)
         distance = abs(goal - x)
@@ -59,12 +59,13 @@ def plan(goal: float, x0: float, v0: float, v_max: float, a_max: float,
             target = 0.0 if toward < 0 else v_max
             brake = Segment(abs(toward - target) / d_max,
                             math.copysign(d_max, target - toward) * direction)
-            x, v = _advance(x, v, brake)
+            x = _advance(x, v, brake)
+            v = target * direction  # exactly: no rounding residue to brake again
             segments.append(brake)
             continue
         if toward * toward / (2.0 * d_max) > distance + 1e-12:  # cannot stop in time
             brake = Segment(toward / d_max, -d_max * direction)
-            x, v = _advance(x, v, brake)
+            x, v = _advance(x, v, brake), 0.0
             segments.append(brake)
             continue
         segments += _run(distance, toward, v_max, a_max, d_max, direction)
@@ -72,9 +73,9 @@ def plan(goal: float, x0: float, v0: float, v_max: float, a_max: float,
     return TrapezoidalTrajectory(x0, v0, [s for s in segments if s.duration > 0])
 
 
-def _advance(x: float, v: float, segment: Segment) -> tuple[float, float]:
+def _advance(x: float, v: float, segment: Segment) -> float:
     t = segment.duration
-    return x + v * t + 0.5 * segment.accel * t * t, v + segment.accel * t
+    return x + v * t + 0.5 * segment.accel * t * t
 
 
 def _run(distance: float, v: float, v_max: float, a_max: float, d_max: float,

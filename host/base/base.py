@@ -128,7 +128,7 @@ class Base:
         self._lock = threading.RLock()
         self._target = (0.0, 0.0)
         self._setpoints: dict[int, float] = {}
-        self._last_tick: float | None = None
+        self._integrated_to: float | None = None  # setpoints integrated up to this time
         self._enabled = False
         self._estopped = False
         self._fault: str | None = None
@@ -170,7 +170,7 @@ class Base:
         with self._lock:
             self._setpoints = {node: self._axis(node).pos_turns or 0.0 for node in self.nodes}
             self._target = (0.0, 0.0)
-            self._last_tick = None
+            self._integrated_to = self.clock()
             self._enabled = True
 
     def _closed_loop_since(self, node: int, since: float) -> bool:
@@ -219,14 +219,17 @@ class Base:
                 raise BaseFault(f"base fault: {self._fault}")
             if not self._enabled:
                 raise BaseFault("base is not enabled: call enable() first")
+            self._integrate(self.clock())  # the old target up to now, the new one from now
             self._target = (v, w)
 
     def stop(self) -> None:
         """Controlled stop: the setpoints stop where they are, the axes hold there."""
         with self._lock:
+            if self._enabled:
+                self._integrate(self.clock())
             self._target = (0.0, 0.0)
             if self._enabled:
-                self._send_setpoints(0.0)
+                self._send_setpoints()
 
     def estop(self) -> None:
         """ODrive Estop to both axes at once: they latch ESTOP_REQUESTED and go IDLE."""
@@ -255,8 +258,6 @@ class Base:
             if left.pos_turns is not None and right.pos_turns is not None:
                 self._odometry.update(self.config.left_sign * left.pos_turns,
                                       self.config.right_sign * right.pos_turns)
-            dt = self.config.period_s if self._last_tick is None else now - self._last_tick
-            self._last_tick = now
             if not self._enabled:
                 return
             problem = self._check(now)
@@ -264,7 +265,8 @@ class Base:
                 self._fault = problem
                 self._enabled = False  # stop feeding: the watchdog takes the axes down
                 return
-            self._send_setpoints(max(0.0, min(dt, 3.0 * self.config.period_s)))
+            self._integrate(now)
+            self._send_setpoints()
 
     def _check(self, now: float) -> str | None:
         for name, node in zip(("left", "right"), self.nodes, strict=True):
@@ -278,20 +280,34 @@ class Base:
                        f"{self.config.feedback_timeout_s:g} s"
         return None
 
-    def _send_setpoints(self, dt: float) -> None:
+    def _motor_speeds(self) -> dict[int, float]:
+        """Each node's motor speed [turn/s] for the target twist."""
         c = self.config
-        v, w = self._target
-        left, right = scale_to_limit(*c.geometry.wheel_speeds(v, w), c.max_wheel_turns_s)
-        for node, speed in zip(self.nodes, (left, right), strict=True):
-            motor_speed = self._signs[node] * speed
-            if c.mode is DriveMode.VELOCITY:
-                self.odrive.set_input_vel(node, motor_speed)
-                continue
+        wheels = scale_to_limit(*c.geometry.wheel_speeds(*self._target), c.max_wheel_turns_s)
+        return {node: self._signs[node] * speed
+                for node, speed in zip(self.nodes, wheels, strict=True)}
+
+    def _integrate(self, now: float) -> None:
+        """Advance the position setpoints by the target's wheel speeds over the time since
+        the last integration (at most three periods: a stalled host does not jump), each
+        kept within max_lead_turns of its wheel's measured position."""
+        if self._integrated_to is None:
+            self._integrated_to = now
+        dt = max(0.0, min(now - self._integrated_to, 3.0 * self.config.period_s))
+        self._integrated_to = now
+        lead = self.config.max_lead_turns
+        for node, speed in self._motor_speeds().items():
             measured = self._axis(node).pos_turns or 0.0
-            setpoint = self._setpoints.get(node, measured) + motor_speed * dt
-            setpoint = max(measured - c.max_lead_turns, min(measured + c.max_lead_turns, setpoint))
-            self._setpoints[node] = setpoint
-            self.odrive.set_input_pos(node, setpoint)
+            setpoint = self._setpoints.get(node, measured) + speed * dt
+            self._setpoints[node] = max(measured - lead, min(measured + lead, setpoint))
+
+    def _send_setpoints(self) -> None:
+        if self.config.mode is DriveMode.VELOCITY:
+            for node, speed in self._motor_speeds().items():
+                self.odrive.set_input_vel(node, speed)
+            return
+        for node in self.nodes:
+            self.odrive.set_input_pos(node, self._setpoints[node])
 
     def run_for(self, seconds: float, on_tick: Callable[[float], None] | None = None) -> None:
         """Tick at the configured rate for `seconds` on this thread (`on_tick` gets the

@@ -119,7 +119,10 @@ def opened_base(args: argparse.Namespace) -> Iterator[tuple[Base, SimWheeledBase
 
 
 def _pose_text(x: float, y: float, theta: float) -> str:
-    return f"x {x:+.3f} m  y {y:+.3f} m  heading {math.degrees(theta):+.1f} deg"
+    def signed(value: float, digits: int) -> str:
+        return f"{round(value, digits) + 0.0:+.{digits}f}"  # no "-0.000"
+
+    return f"x {signed(x, 3)} m  y {signed(y, 3)} m  heading {signed(math.degrees(theta), 1)} deg"
 
 
 def cmd_drive(args: argparse.Namespace) -> int:
