@@ -8,6 +8,7 @@ import itertools
 import math
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 
 import pytest
 from aharobot.base import Base, BaseConfig, BaseFault, DriveMode
@@ -21,20 +22,25 @@ TOLERANCE = 0.02  # the 2 % the base must meet
 _channels = itertools.count()
 
 
-def lockstep(config: BaseConfig | None = None, **sim_kwargs) -> tuple[Base, SimWheeledBase]:
+@contextmanager
+def lockstep(config: BaseConfig | None = None,
+             **sim_kwargs) -> Iterator[tuple[Base, SimWheeledBase]]:
+    """An enabled base on a fresh simulated one, closed afterwards."""
     channel = f"test-base-{next(_channels)}"
     sim = SimWheeledBase.on_virtual_bus(channel, **sim_kwargs)
     base = Base(open_bus("virtual", channel), config, clock=sim.clock, sleep=sim.advance)
-    return base, sim
+    try:
+        base.enable()
+        yield base, sim
+    finally:
+        base.close()
+        sim.close()
 
 
 @pytest.fixture
 def rig() -> Iterator[tuple[Base, SimWheeledBase]]:
-    base, sim = lockstep()
-    base.enable()
-    yield base, sim
-    base.close()
-    sim.close()
+    with lockstep() as pair:
+        yield pair
 
 
 def _drive(base: Base, v: float, w: float, seconds: float) -> None:
@@ -46,9 +52,7 @@ def _drive(base: Base, v: float, w: float, seconds: float) -> None:
 
 @pytest.mark.parametrize("mode", list(DriveMode))
 def test_drives_one_metre_straight_and_turns_ninety_degrees(mode: DriveMode) -> None:
-    base, sim = lockstep(BaseConfig(mode=mode))
-    try:
-        base.enable()
+    with lockstep(BaseConfig(mode=mode)) as (base, sim):
         _drive(base, 0.2, 0.0, 5.0)  # 1 m
         truth, odometry = sim.pose, base.odometry().pose
         assert truth.x == pytest.approx(1.0, rel=TOLERANCE)
@@ -63,9 +67,6 @@ def test_drives_one_metre_straight_and_turns_ninety_degrees(mode: DriveMode) -> 
         assert turned == pytest.approx(math.pi / 2, rel=TOLERANCE)
         assert base.odometry().pose.theta == pytest.approx(turned, rel=TOLERANCE)
         assert abs(sim.pose.x - start_x) < 0.01  # turned in place
-    finally:
-        base.close()
-        sim.close()
 
 
 def test_watchdog_trips_when_the_host_stops_feeding_it(rig) -> None:
@@ -95,9 +96,7 @@ def test_watchdog_trips_when_the_host_stops_feeding_it(rig) -> None:
 
 @pytest.mark.parametrize(("rate_hz", "trips"), [(2.5, False), (1.5, True)])
 def test_a_slow_host_loop_trips_the_watchdog(rate_hz: float, trips: bool) -> None:
-    base, sim = lockstep(BaseConfig(rate_hz=rate_hz, feedback_timeout_s=2.0))
-    try:
-        base.enable()
+    with lockstep(BaseConfig(rate_hz=rate_hz, feedback_timeout_s=2.0)) as (base, sim):
         base.drive(0.1, 0.0)
         period = 1.0 / rate_hz  # 0.4 s or 0.67 s against a 0.5 s watchdog
         assert (period > sim.left_axis.params.watchdog_timeout_s) == trips
@@ -107,9 +106,6 @@ def test_a_slow_host_loop_trips_the_watchdog(rate_hz: float, trips: bool) -> Non
         else:
             base.run_for(3.0)
             assert sim.left_axis.error == AxisError.NONE
-    finally:
-        base.close()
-        sim.close()
 
 
 def test_estop_stops_both_axes(rig) -> None:
@@ -142,23 +138,20 @@ def test_every_tick_sends_each_axis_its_setpoint(rig) -> None:
     base.drive(0.2, 0.0)
     before = base.odrive.counters.sent
     base.run_for(1.0)
-    assert base.odrive.counters.sent - before == 2 * 10  # two axes, 10 Hz
+    ticks = round(1.0 * base.config.rate_hz)
+    assert base.odrive.counters.sent - before == len(base.nodes) * ticks  # one frame each
 
 
 def test_setpoint_stays_within_the_lead_of_a_blocked_wheel() -> None:
     config = BaseConfig()
-    base, sim = lockstep(config, params=axis_params(coulomb_nm=50.0))  # wheels stuck
-    try:
-        base.enable()
+    with lockstep(config, params=axis_params(coulomb_nm=50.0)) as (base, sim):  # stuck wheels
         base.drive(0.5, 0.0)
         base.run_for(8.0)  # 4.6 turns of setpoint if nothing held it back
+        assert max(abs(t) for t in sim.wheel_turns()) < 0.01  # the torque limit cannot move it
         for node in base.nodes:
             measured = base.odrive.axes[node].pos_turns
             assert abs(base._setpoints[node] - measured) <= config.max_lead_turns + 1e-6
             assert abs(base._setpoints[node] - measured) > config.max_lead_turns * 0.9
-    finally:
-        base.close()
-        sim.close()
 
 
 def test_status_decodes_motor_errors(rig) -> None:

@@ -139,8 +139,11 @@ def cmd_drive(args: argparse.Namespace) -> int:
 
         try:
             base.run_for(args.seconds, progress)
-        finally:
+        except KeyboardInterrupt:
             base.stop()
+            base.settle(SETTLE_S)  # a controlled stop before close() leaves the axes idle
+            raise
+        base.stop()
         still = base.settle(SETTLE_S)
         odo = base.odometry()
         write(f"done after {args.seconds:g} s", final=True)
