@@ -65,3 +65,23 @@ def test_a_bus_without_an_odrive_is_a_link_error(capsys) -> None:
     argv = ["drive", "--can-interface", "no-such-interface", "--can-channel", "x"]
     assert main(argv) == EXIT_LINK
     assert "cannot open CAN no-such-interface" in capsys.readouterr().err
+
+
+def test_base_sim_serves_until_interrupted() -> None:
+    import signal
+    import subprocess
+    import sys
+
+    from conftest import REPO_ROOT
+
+    argv = [sys.executable, "-m", "aharobot.cli", "base", "sim", "--can-interface", "virtual",
+            "--can-channel", "served"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=REPO_ROOT)
+    assert proc.stdout is not None
+    first = proc.stdout.readline()
+    assert first.startswith("simulated ODrive: nodes 0,1 on virtual served"), first
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=10)
+    assert proc.returncode == EXIT_OK, err
+    assert out.startswith("stopped after ")

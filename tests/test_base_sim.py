@@ -213,3 +213,17 @@ def test_background_loop_in_real_time() -> None:
         time.sleep(0.05)
         assert sim.left_axis.state == AxisState.IDLE  # close() left both axes idle
         sim.close()
+
+
+def test_a_reader_that_never_enabled_leaves_the_axes_as_they_were(rig) -> None:
+    base, sim = rig
+    base.drive(0.1, 0.0)
+    base.run_for(0.5)
+    reader = Base(open_bus("virtual", sim.odrive.bus.channel_id), clock=sim.clock,
+                  sleep=sim.advance)
+    reader.request_errors()
+    reader.run_for(0.2)
+    assert reader.status().wheels[0].state == "closed_loop_control"
+    reader.close()
+    base.run_for(0.5)
+    assert sim.left_axis.state == sim.right_axis.state == AxisState.CLOSED_LOOP_CONTROL

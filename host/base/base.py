@@ -17,7 +17,9 @@ VEL_RAMP. Either way every tick sends a frame to each axis, and that feeds the a
 watchdog (`axis.config.enable_watchdog`): when the host stops, the axes go IDLE.
 
 The loop runs in a thread (`start()`), or a tick at a time (`tick()`, `run_for()`) on
-an injected clock and sleep, which is how the simulator runs it in lockstep.
+an injected clock and sleep, which is how the simulator runs it in lockstep. Once
+`enable()` returns the axes are armed and watched: start the loop (or tick) within the
+ODrive's watchdog timeout, or they drop to IDLE.
 """
 
 from __future__ import annotations
@@ -135,6 +137,7 @@ class Base:
         self._thread: threading.Thread | None = None
         self._stop_thread = threading.Event()
         self._closed = False
+        self._ever_enabled = False  # close() idles only axes this object enabled
 
     @classmethod
     def open(cls, interface: str, channel: str, config: BaseConfig | None = None,
@@ -171,7 +174,7 @@ class Base:
             self._setpoints = {node: self._axis(node).pos_turns or 0.0 for node in self.nodes}
             self._target = (0.0, 0.0)
             self._integrated_to = self.clock()
-            self._enabled = True
+            self._enabled = self._ever_enabled = True
 
     def _closed_loop_since(self, node: int, since: float) -> bool:
         axis = self._axis(node)
@@ -401,12 +404,12 @@ class Base:
 
     # -- closing ---------------------------------------------------------------------
     def close(self, idle: bool = True) -> None:
-        """Stop the loop thread, put both axes IDLE (unless `idle` is False) and release
-        the bus. Closing twice is harmless."""
+        """Stop the loop thread, put both axes IDLE if this object enabled them (unless
+        `idle` is False) and release the bus. Closing twice is harmless."""
         if self._closed:
             return
         self.stop_thread()
-        if idle:
+        if idle and self._ever_enabled:
             with contextlib.suppress(AhaError):  # a bus gone: the watchdog stops the axes
                 self.disable()
         self._closed = True

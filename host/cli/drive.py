@@ -242,10 +242,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
                          geometry=config.geometry,
                          left=WheelMount(config.left_node, config.left_sign),
                          right=WheelMount(config.right_node, config.right_sign))
-    print(f"simulated ODrive: nodes {config.left_node},{config.right_node} on "
-          f"{args.can_interface} {args.can_channel} (Ctrl-C stops)", flush=True)
-    sim.run_in_background(args.sim_speed or 1.0)
     try:
+        sim.run_in_background(args.sim_speed or 1.0)
+        print(f"simulated ODrive: nodes {config.left_node},{config.right_node} on "
+              f"{args.can_interface} {args.can_channel} (Ctrl-C stops)", flush=True)
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
