@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from typing import TYPE_CHECKING
 
 from ..errors import EXIT_BOARD, EXIT_OK, UsageError
-from .common import Commands, progress_writer
+from .common import EPILOG, Commands, progress_writer
 from .options import Number, at_least_zero, count, seconds
 
 if TYPE_CHECKING:
@@ -295,7 +295,13 @@ def register(commands: Commands) -> None:
         uses_port=False,
     )
     actions = base.add_subparsers(dest="base_action", metavar="ACTION", required=True)
-    for name, text in (("status", "axis states, decoded errors, odometry"),
-                       ("estop", "e-stop both axes"), ("clear", "clear the ODrive's errors"),
-                       ("sim", "serve a simulated base on a CAN bus")):
-        add_can_options(actions.add_parser(name, help=text, description=text))
+    for name, text, example in (
+        ("status", "axis states, decoded errors, odometry", "aha base status --sim"),
+        ("estop", "e-stop both axes", "aha base estop --can-channel can0"),
+        ("clear", "clear the ODrive's errors", "aha base clear --can-channel can0"),
+        ("sim", "serve a simulated base on a CAN bus",
+         "aha base sim --can-interface socketcan --can-channel vcan0"),
+    ):
+        add_can_options(actions.add_parser(
+            name, help=text, description=f"{text[0].upper()}{text[1:]}.\n\nexample:\n  {example}",
+            epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter))
