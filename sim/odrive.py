@@ -10,8 +10,9 @@ the axis, checked in every state; expiry sets WATCHDOG_TIMER_EXPIRED and an arme
 drops to IDLE) and the cyclic heartbeat and encoder-estimate frames.
 
 Modelled simplifications: the axis knows only IDLE and CLOSED_LOOP_CONTROL (it starts
-calibrated; other states are refused with INVALID_STATE); CLOSED_LOOP_CONTROL is refused
-while an error is latched (clear it first, as on the real board, where the closed loop
+calibrated unless `calibrated=False`, which refuses closed loop with INVALID_STATE as an
+uncalibrated ODrive does; other states are refused with INVALID_STATE); closed loop is
+also refused while an error is latched (clear it first, as on the real board, where the closed loop
 exits at once); each wheel carries half the robot's mass, so the wheels do not couple
 through the chassis.
 """
@@ -57,6 +58,7 @@ class AxisParams:
     enable_watchdog: bool = True
     watchdog_timeout_s: float = 0.5
     bus_voltage: float = 24.0
+    calibrated: bool = True  # False: closed loop is refused with INVALID_STATE
 
 
 class SimAxis:
@@ -144,7 +146,9 @@ class SimAxis:
         if requested == AxisState.IDLE:
             self.state = AxisState.IDLE
         elif requested == AxisState.CLOSED_LOOP_CONTROL:
-            if self.error == AxisError.NONE and self.state != AxisState.CLOSED_LOOP_CONTROL:
+            if not self.params.calibrated:
+                self.error |= AxisError.INVALID_STATE
+            elif self.error == AxisError.NONE and self.state != AxisState.CLOSED_LOOP_CONTROL:
                 self._start_closed_loop()
         elif requested != AxisState.UNDEFINED:
             self.error |= AxisError.INVALID_STATE

@@ -70,7 +70,17 @@ def test_short_frames_read_as_zero_padded() -> None:
 def test_errors_decode_into_names_and_reasons() -> None:
     lines = cs.describe_errors(AxisError.WATCHDOG_TIMER_EXPIRED | AxisError.ESTOP_REQUESTED)
     assert lines[0].startswith("watchdog_timer_expired (")
-    assert lines[1] == f"estop_requested ({cs.ERROR_HINTS[AxisError.ESTOP_REQUESTED]})"
+    assert lines[1] == f"estop_requested ({cs.ERROR_HINTS[AxisError][AxisError.ESTOP_REQUESTED]})"
     assert cs.describe_errors(AxisError.NONE) == []
     assert cs.describe_errors(cs.MotorError(0x100000000 | 0x8000_0000_0000)) == [
         "unknown_voltage_command", "unknown bits 0x800000000000"]
+
+
+def test_hints_belong_to_their_own_error_class() -> None:
+    # The same bit means different things in different words.
+    assert int(AxisError.INVALID_STATE) == int(cs.ControllerError.OVERSPEED)
+    assert cs.describe_errors(cs.ControllerError.OVERSPEED) == [
+        f"overspeed ({cs.ERROR_HINTS[cs.ControllerError][cs.ControllerError.OVERSPEED]})"]
+    assert "calibrated" in cs.describe_errors(AxisError.INVALID_STATE)[0]
+    assert cs.describe_errors(AxisError.SENSORLESS_ESTIMATOR_FAILED) == [
+        "sensorless_estimator_failed"]  # 0x80, as ControllerError.SPINOUT_DETECTED

@@ -227,3 +227,19 @@ def test_a_reader_that_never_enabled_leaves_the_axes_as_they_were(rig) -> None:
     reader.close()
     base.run_for(0.5)
     assert sim.left_axis.state == sim.right_axis.state == AxisState.CLOSED_LOOP_CONTROL
+
+
+def test_enable_fails_on_an_uncalibrated_axis_and_leaves_both_idle() -> None:
+    channel = f"test-base-{next(_channels)}"
+    sim = SimWheeledBase.on_virtual_bus(channel)
+    sim.right_axis.params = axis_params(calibrated=False)
+    base = Base(open_bus("virtual", channel), clock=sim.clock, sleep=sim.advance)
+    try:
+        with pytest.raises(BaseFault, match=r"right idle: invalid_state \(a state was requested"):
+            base.enable(timeout=0.3)  # within the other axis's watchdog
+        sim.advance(0.01)
+        assert sim.left_axis.state == sim.right_axis.state == AxisState.IDLE
+        assert sim.left_axis.error == AxisError.NONE  # idled by the host, not by its watchdog
+    finally:
+        base.close()
+        sim.close()

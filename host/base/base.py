@@ -168,8 +168,12 @@ class Base:
                                                      InputMode.VEL_RAMP)
                 self.odrive.set_axis_state(node, AxisState.CLOSED_LOOP_CONTROL)
             asked = self.clock()
-        self._wait(lambda: all(self._closed_loop_since(node, asked) for node in self.nodes),
-                   timeout, "closed loop")
+        try:
+            self._wait(lambda: all(self._closed_loop_since(node, asked) for node in self.nodes),
+                       timeout, "closed loop")
+        except AhaError:
+            self.disable()  # an axis that did arm is not left armed alone
+            raise
         with self._lock:
             self._setpoints = {node: self._axis(node).pos_turns or 0.0 for node in self.nodes}
             self._target = (0.0, 0.0)

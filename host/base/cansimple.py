@@ -205,23 +205,33 @@ class ControllerError(enum.IntFlag):
 
 
 # One line of explanation for the errors a wheeled base meets most (from the brief/doc
-# texts of odrive-interface.yaml, fw-v0.5.6); others are decoded by name only.
-ERROR_HINTS: dict[enum.IntFlag, str] = {
-    AxisError.INVALID_STATE: "a state was requested before it was allowed "
-    "(motor not calibrated, or encoder not ready)",
-    AxisError.MOTOR_FAILED: "see the motor error",
-    AxisError.ENCODER_FAILED: "see the encoder error",
-    AxisError.CONTROLLER_FAILED: "see the controller error",
-    AxisError.WATCHDOG_TIMER_EXPIRED: "no frame reached the axis within "
-    "axis.config.watchdog_timeout",
-    AxisError.ESTOP_REQUESTED: "the Estop message was sent over CAN",
-    MotorError.CURRENT_LIMIT_VIOLATION: "the motor current exceeded its limit",
-    MotorError.DRV_FAULT: "the gate driver reported a fault",
-    MotorError.UNKNOWN_VBUS_VOLTAGE: "no valid bus voltage",
-    ControllerError.OVERSPEED: "velocity beyond vel_limit * vel_limit_tolerance",
-    ControllerError.SPINOUT_DETECTED: "mechanical and electrical power disagree "
-    "(encoder slipped, or wrong encoder offset)",
-    EncoderError.CPR_POLEPAIRS_MISMATCH: "encoder cpr and motor pole pairs disagree",
+# texts of odrive-interface.yaml, fw-v0.5.6); others are decoded by name only. Keyed by
+# class first: the flag classes share bit values (AxisError.INVALID_STATE == 1 ==
+# ControllerError.OVERSPEED as ints, so one flat dict would mix them up).
+ERROR_HINTS: dict[type[enum.IntFlag], dict[int, str]] = {
+    AxisError: {
+        AxisError.INVALID_STATE: "a state was requested before it was allowed "
+        "(motor not calibrated, or encoder not ready)",
+        AxisError.MOTOR_FAILED: "see the motor error",
+        AxisError.ENCODER_FAILED: "see the encoder error",
+        AxisError.CONTROLLER_FAILED: "see the controller error",
+        AxisError.WATCHDOG_TIMER_EXPIRED: "no frame reached the axis within "
+        "axis.config.watchdog_timeout",
+        AxisError.ESTOP_REQUESTED: "the Estop message was sent over CAN",
+    },
+    MotorError: {
+        MotorError.CURRENT_LIMIT_VIOLATION: "the motor current exceeded its limit",
+        MotorError.DRV_FAULT: "the gate driver reported a fault",
+        MotorError.UNKNOWN_VBUS_VOLTAGE: "no valid bus voltage",
+    },
+    ControllerError: {
+        ControllerError.OVERSPEED: "velocity beyond vel_limit * vel_limit_tolerance",
+        ControllerError.SPINOUT_DETECTED: "mechanical and electrical power disagree "
+        "(encoder slipped, or wrong encoder offset)",
+    },
+    EncoderError: {
+        EncoderError.CPR_POLEPAIRS_MISMATCH: "encoder cpr and motor pole pairs disagree",
+    },
 }
 
 
@@ -310,7 +320,7 @@ def describe_errors(flags: enum.IntFlag) -> list[str]:
     for member in kind:
         if member.value and member.value & int(flags) == member.value:
             known |= member.value
-            hint = ERROR_HINTS.get(member)
+            hint = ERROR_HINTS.get(kind, {}).get(member.value)
             name = (member.name or hex(member.value)).lower()
             lines.append(f"{name} ({hint})" if hint else name)
     rest = int(flags) & ~known
