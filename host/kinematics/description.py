@@ -166,7 +166,9 @@ class Description:
             return self.arms[side]
         except KeyError:
             known = ", ".join(self.arms) or "none"
-            raise DescriptionError(self.source, None, "arms", f"no arm {side!r} (arms: {known})")
+            raise DescriptionError(
+                self.source, None, "arms", f"no arm {side!r} (arms: {known})"
+            ) from None
 
     def drives(self) -> dict[str, Drive]:
         """Every robot joint ("right.elbow", "head.pan", "base.left") and its board joint."""
@@ -197,12 +199,16 @@ class _Reader:
             raise self.fail(where, "must be a table")
         return data
 
-    def number(self, data: dict[str, Any], key: str, where: str, *, positive: bool = False) -> float:
+    def number(
+        self, data: dict[str, Any], key: str, where: str, *, positive: bool = False
+    ) -> float:
         value = data.get(key)
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(f"{where}.{key}", "must be a number")
         if not np.isfinite(value) or (positive and value <= 0):
-            raise self.fail(f"{where}.{key}", "must be a finite number" + (" > 0" if positive else ""))
+            raise self.fail(
+                f"{where}.{key}", "must be a finite number" + (" > 0" if positive else "")
+            )
         return float(value)
 
     def vector(self, data: dict[str, Any], key: str, where: str, size: int) -> Array:
@@ -371,4 +377,6 @@ def load(path: str | Path | None = None) -> Description:
             wheel_diameter=reader.number(table, "wheel_diameter", "base", positive=True),
             drives=tuple(reader.drive(d, f"base.drives[{i}]") for i, d in enumerate(drives)),
         )
-    return Description(str(robot.get("name", "robot")), source, {s: arms[s] for s in sorted(arms)}, head, base)
+    return Description(
+        str(robot.get("name", "robot")), source, {s: arms[s] for s in sorted(arms)}, head, base
+    )

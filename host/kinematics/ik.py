@@ -40,7 +40,7 @@ class Reason(IntEnum):
     JOINT_LIMIT = 5
 
 
-class Unreachable(UsageError):  # noqa: N818 - the name says what it reports
+class Unreachable(UsageError):
     """A pose the arm cannot take; `reason` is a `Reason`, str() one line for the user."""
 
     def __init__(self, reason: Reason, text: str):
@@ -118,7 +118,10 @@ class ArmSolver:
         w2 = a1 @ elbow.origin[:3, :3] @ elbow.axis
         if not (_parallel(w1, z) and _parallel(w2, z)):
             raise self._fail("the shoulder and elbow axes must be parallel to the lift")
-        if np.linalg.norm(wrist2.origin[:3, 3]) > 1e-12 or np.linalg.norm(wrist3.origin[:3, 3]) > 1e-12:
+        if (
+            np.linalg.norm(wrist2.origin[:3, 3]) > 1e-12
+            or np.linalg.norm(wrist3.origin[:3, 3]) > 1e-12
+        ):
             raise self._fail("the three wrist axes must meet in one point (a spherical wrist)")
         self.sign1 = float(np.sign(w1[2]))
         self.sign2 = float(np.sign(w2[2]))
@@ -157,8 +160,10 @@ class ArmSolver:
         singularity."""
         targets = np.asarray(targets, dtype=float).reshape(-1, 4, 4)
         n = targets.shape[0]
-        cur = np.zeros((n, ARM_JOINTS)) if current is None else np.broadcast_to(
-            np.asarray(current, dtype=float), (n, ARM_JOINTS)
+        cur = (
+            np.zeros((n, ARM_JOINTS))
+            if current is None
+            else np.broadcast_to(np.asarray(current, dtype=float), (n, ARM_JOINTS))
         )
         wrist = targets @ self.tool_inverse  # the last wrist frame
         centre = wrist[:, :3, 3]
@@ -290,4 +295,7 @@ class ArmSolver:
             span = f"{math.degrees(joint.lower):.1f}..{math.degrees(joint.upper):.1f} deg"
         else:
             need, span = f"{value:.3f} m", f"{joint.lower:g}..{joint.upper:g} m"
-        return f"every solution is beyond a joint limit: the nearest needs {joint.name} at {need} (limits {span})"
+        return (
+            f"every solution is beyond a joint limit: the nearest needs {joint.name} at {need} "
+            f"(limits {span})"
+        )
