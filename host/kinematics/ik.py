@@ -200,7 +200,8 @@ class ArmSolver:
         ) & ~np.isnan(candidates).any(axis=2)
         cost = np.where(feasible, np.sum((candidates - cur[:, None, :]) ** 2, axis=2), np.inf)
         best = np.argmin(cost, axis=1)
-        chosen = candidates[np.arange(n), best].copy()
+        # within the limits up to rounding: put exactly inside them
+        chosen = np.clip(candidates[np.arange(n), best], self.lower, self.upper)
         reason = np.full(n, Reason.OK, dtype=int)
         reason[~feasible.any(axis=1)] = Reason.JOINT_LIMIT
         reason[wrist_bad] = Reason.WRIST
