@@ -167,7 +167,7 @@ def test_unreachable_reasons_name_the_cause() -> None:
         assert caught.value.reason == reason, str(caught.value)
     # pitch 2 rad: the wrist's other solution needs roll turned by pi, beyond its limits too
     beyond_pitch = arm.fk(np.array([0.3, 0.2, 0.6, 0.0, 2.0, 0.0]))
-    with pytest.raises(Unreachable, match="beyond a joint limit.*wrist_") as caught:
+    with pytest.raises(Unreachable, match=r"beyond a joint limit.*wrist_") as caught:
         arm.ik(beyond_pitch)
     assert caught.value.reason == Reason.JOINT_LIMIT
 
