@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import UsageError
 from .description import Chain, DescriptionError
-from .transforms import TWO_PI, Array, axis_rotations, inverse
+from .transforms import TWO_PI, Array, axis_rotations, inverse, skew
 
 PARALLEL_TOL = 1e-6  # |sin| between axes taken as parallel (the description's pi is 3.1416)
 REACH_TOL = 1e-9  # m: a wrist point this far beyond the reach counts as on its edge
@@ -72,16 +72,13 @@ def _parallel(a: Array, b: Array) -> bool:
     return bool(np.linalg.norm(np.cross(a, b)) < PARALLEL_TOL)
 
 
-def _angle_about(axis: Array, start: Array, end: Array) -> Array:
-    """Angle (rad) turning `start` to `end` about `axis` (rows are batches)."""
-    start_p = start - np.einsum("...i,i->...", start, axis)[..., None] * axis
-    end_p = end - np.einsum("...i,i->...", end, axis)[..., None] * axis
-    sine = np.einsum("i,...i->...", axis, np.cross(start_p, end_p))
-    return np.arctan2(sine, np.einsum("...i,...i->...", start_p, end_p))
-
-
-def _mv(m: Array, v: Array) -> Array:
-    return np.einsum("...ij,...j->...i", m, v)
+def _angle_about(axis: Array, axis_cross: Array, start: Array, end: Array) -> Array:
+    """Angle (rad) turning `start` to `end` about the unit `axis` (rows are batches;
+    `axis_cross` = skew(axis)): the sine is axis . (start x end), the cosine the dot product
+    of their parts normal to the axis."""
+    sine = (end * (start @ axis_cross.T)).sum(axis=-1)
+    cosine = (start * end).sum(axis=-1) - (start @ axis) * (end @ axis)
+    return np.arctan2(sine, cosine)
 
 
 class ArmSolver:
@@ -147,6 +144,7 @@ class ArmSolver:
         self.c_wrist = m4 @ m5
         if _parallel(self.a3, self.b4) or _parallel(self.b4, self.b5):
             raise self._fail("neighbouring wrist axes must not be parallel")
+        self.a3_cross, self.b4_cross, self.b5_cross = skew(self.a3), skew(self.b4), skew(self.b5)
         self.k34 = float(self.a3 @ self.b4)
         self.n34 = np.cross(self.a3, self.b4)
         self.b45 = float(self.b4 @ self.b5)
@@ -214,7 +212,7 @@ class ArmSolver:
     def _wrist(self, local: Array, sign: float, yaw_now: Array) -> tuple[Array, Array]:
         """Wrist angles with Rot(a3, q3) Rot(b4, q4) Rot(b5, q5) = local (Paden-Kahan: the
         roll axis' image fixes yaw and pitch, the remainder gives roll)."""
-        v = _mv(local, self.b5)
+        v = local @ self.b5
         av = v @ self.a3
         denom = 1.0 - self.k34**2
         alpha = (av - self.k34 * self.b45) / denom
@@ -223,16 +221,18 @@ class ArmSolver:
         bad = rest < -1e-9
         gamma = sign * np.sqrt(np.clip(rest, 0.0, None))
         c = alpha[:, None] * self.a3 + beta[:, None] * self.b4 + gamma[:, None] * self.n34
-        q4 = _angle_about(self.b4, np.broadcast_to(self.b5, c.shape), c)
+        q4 = _angle_about(self.b4, self.b4_cross, np.broadcast_to(self.b5, c.shape), c)
         c_perp = c - (c @ self.a3)[:, None] * self.a3
         singular = np.linalg.norm(c_perp, axis=1) < SINGULAR_TOL
-        q3 = np.where(singular, yaw_now, _angle_about(self.a3, c, v))
+        q3 = np.where(singular, yaw_now, _angle_about(self.a3, self.a3_cross, c, v))
         remainder = (
             np.swapaxes(axis_rotations(self.b4, q4), 1, 2)
             @ np.swapaxes(axis_rotations(self.a3, q3), 1, 2)
             @ local
         )
-        q5 = _angle_about(self.b5, np.broadcast_to(self.x5, c.shape), _mv(remainder, self.x5))
+        q5 = _angle_about(
+            self.b5, self.b5_cross, np.broadcast_to(self.x5, c.shape), remainder @ self.x5
+        )
         return np.stack([q3, q4, q5], axis=1), bad
 
     def _nearest_alias(self, candidates: Array, current: Array) -> Array:
