@@ -87,3 +87,14 @@ def test_fk_reads_the_joints_of_the_boards_that_drive_the_arm(capsys) -> None:
     assert code == EXIT_OK, err
     xyz, _ = printed_pose(out)
     np.testing.assert_allclose(xyz, LEFT.fk(q)[:3, 3], atol=1e-4)
+
+
+@pytest.mark.parametrize("command", ["fk", "ik"])
+def test_help_has_examples(capsys, command) -> None:
+    from aharobot import cli
+
+    with pytest.raises(SystemExit) as done:
+        cli.main([command, "--help"])
+    out = capsys.readouterr().out
+    assert done.value.code == EXIT_OK
+    assert f"example:\n  aha {command}" in out and "exit codes:" in out

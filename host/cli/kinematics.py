@@ -5,13 +5,17 @@ from __future__ import annotations
 
 import argparse
 import math
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..errors import EXIT_OK, UsageError
 from ..units import PRISMATIC, REVOLUTE, format_position, parse_position
 from . import options
 from .common import Commands
+
+if TYPE_CHECKING:  # numpy and the kinematics load in the handlers: `aha --help` stays light
+    import numpy as np
+
+    from ..kinematics import ArmKinematics
 
 COORDINATE = options.Number(-10.0, 10.0, low_ok=True)  # m, anywhere near the robot
 ANGLE_DEG = options.Number(-360.0, 360.0, low_ok=True)
@@ -25,13 +29,15 @@ JOINTS_HELP = (
 )
 
 
-def _arm(args: argparse.Namespace):
+def _arm(args: argparse.Namespace) -> ArmKinematics:
     from ..kinematics import arm_kinematics, load
 
     return arm_kinematics(args.arm, load(args.description), args.tool)
 
 
-def _joint_values(arm, texts: list[str], option: str) -> np.ndarray:
+def _joint_values(arm: ArmKinematics, texts: list[str], option: str) -> np.ndarray:
+    import numpy as np
+
     if len(texts) != len(arm.names):
         raise UsageError(
             f"{option} takes {len(arm.names)} values ({', '.join(arm.names)}), got {len(texts)}"
@@ -40,8 +46,10 @@ def _joint_values(arm, texts: list[str], option: str) -> np.ndarray:
     return np.array([parse_position(t, k) for t, k in zip(texts, kinds, strict=True)])
 
 
-def _joints_from_boards(arm, ports: list[str] | None) -> np.ndarray:
+def _joints_from_boards(arm: ArmKinematics, ports: list[str] | None) -> np.ndarray:
     """Each joint's measured position from the board that drives it."""
+    import numpy as np
+
     from ..robot import Robot
 
     with Robot.connect(ports) as robot:
@@ -59,7 +67,7 @@ def _joints_from_boards(arm, ports: list[str] | None) -> np.ndarray:
     return np.array(values)
 
 
-def _joint_lines(arm, q: np.ndarray) -> list[str]:
+def _joint_lines(arm: ArmKinematics, q: np.ndarray) -> list[str]:
     width = max(len(n) for n in arm.names)
     drive_width = max(len(str(d)) for d in arm.drives)
     lines = []
@@ -73,6 +81,8 @@ def _joint_lines(arm, q: np.ndarray) -> list[str]:
 
 
 def _pose_lines(target: np.ndarray) -> list[str]:
+    import numpy as np
+
     from ..kinematics import matrix_rpy
 
     xyz = target[:3, 3]
