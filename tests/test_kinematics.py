@@ -19,16 +19,11 @@ from aharobot.kinematics.transforms import (
     rotation_log,
     rpy_matrix,
 )
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from test_protocol_hypothesis import CI as PROTOCOL_CI
 
-CI = settings(
-    derandomize=True,
-    database=None,
-    deadline=None,
-    max_examples=150,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
-)
+CI = settings(PROTOCOL_CI, max_examples=150)  # deterministic: derandomized, no database
 POSITION_TOL_M = 1e-4  # 0.1 mm
 ANGLE_TOL_RAD = math.radians(0.01)
 DESCRIPTION = load()

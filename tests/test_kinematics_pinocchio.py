@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from aharobot.kinematics import load
 from aharobot.kinematics.urdf import joint_order, urdf_text
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_kinematics import CI
 
 pin = pytest.importorskip("pinocchio")
 
@@ -16,13 +17,6 @@ DESCRIPTION = load()
 MODEL = pin.buildModelFromXML(urdf_text(DESCRIPTION))
 CHAINS = {side: arm.chain for side, arm in DESCRIPTION.arms.items()}
 CHAINS["head"] = DESCRIPTION.head
-CI = settings(
-    derandomize=True,
-    database=None,
-    deadline=None,
-    max_examples=150,
-    suppress_health_check=[HealthCheck.too_slow],
-)
 
 
 def test_the_urdf_has_every_moving_joint_of_the_description() -> None:

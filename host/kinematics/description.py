@@ -147,6 +147,9 @@ class Arm:
 
 @dataclass(frozen=True)
 class Base:
+    """The wheeled base: its kind ("differential"), wheel spacing and size (m), and the
+    drives of its left and right wheel."""
+
     kind: str
     wheelbase: float
     wheel_diameter: float
