@@ -304,3 +304,51 @@ def test_linear_move_through_the_wrist_singularity_uses_damped_steps() -> None:
     far = pose(start[:3, 3] + np.array([2.0, 0.0, 0.0]))
     with pytest.raises(Unreachable, match="beyond the arm's reach"):
         arm.linear_move(start_q, far)
+
+
+def test_linear_move_grazing_a_limit_takes_damped_steps_and_stays_continuous() -> None:
+    """A line whose middle needs the shoulder a little past its limit: damped steps held at
+    the limit stand in for the closed form there, within the path tolerance."""
+    arm = ARMS["right"]
+    start_q = np.array([0.5, 1.07424232, 0.76617992, 1.96666828, 1.00523659, -0.77320869])
+    end_q = np.array([0.5, -0.4938694, -0.74815746, 0.44934394, -0.5718382, 0.37258155])
+    stream = arm.linear_move(start_q, arm.fk(end_q), sample_period=0.03)
+    assert stream.damped_samples > 0
+    assert 0.0 < stream.deviation <= PATH_TOLERANCE_M
+    assert all(arm.chain.within_limits(q) for q in stream.q)
+    assert np.abs(np.diff(stream.q, axis=0)).max() < 0.1
+    assert_same_pose(arm.fk(stream.q[-1]), arm.fk(end_q))
+
+
+def test_linear_move_past_a_limit_names_the_joint_and_where() -> None:
+    arm = ARMS["right"]
+    start_q = np.array([0.5, 0.27254751, 0.74681065, 2.86535836, -0.67760835, 0.46643823])
+    end_q = np.array([0.5, -0.65085685, -1.56532114, 2.97333053, -0.63302016, -0.58408395])
+    with pytest.raises(Unreachable, match=r"at \d+ % of its length: .*needs shoulder at"):
+        arm.linear_move(start_q, arm.fk(end_q), sample_period=0.03)
+
+
+def test_a_skewed_wrist_still_solves_and_names_orientations_it_cannot_make(tmp_path) -> None:
+    """The wrist solution is general (any three axes through one point, neighbours not
+    parallel): with the pitch axis tilted off the plane normal to the yaw axis, poses of the
+    joint box still solve, and an orientation no wrist angles make is the wrist's reason."""
+    from aharobot.kinematics import DEFAULT_DESCRIPTION
+
+    text = DEFAULT_DESCRIPTION.read_text()
+    old = "origin.rpy = [1.5708, -1.5708, 0.0]\naxis = [0.0, 0.0, 1.0]\nlimits = [-1.57, 1.57]"
+    assert old in text
+    path = tmp_path / "skewed.toml"
+    path.write_text(
+        text.replace(old, old.replace("[1.5708, -1.5708, 0.0]", "[1.0708, -1.0708, 0.0]"), 1)
+    )
+    arm = arm_kinematics("right", load(path))
+    rng = np.random.default_rng(11)
+    for q in rng.uniform(arm.chain.lower, arm.chain.upper, (200, 6)):
+        assert_same_pose(arm.fk(arm.ik(arm.fk(q), q)), arm.fk(q))
+    reasons = {
+        int(r)
+        for r in arm.ik_many(
+            np.stack([pose((0.45, -0.40, 0.3), rng.uniform(-np.pi, np.pi, 3)) for _ in range(200)])
+        ).reason
+    }
+    assert Reason.WRIST in reasons

@@ -80,14 +80,27 @@ class ArmKinematics:
                 damped += 1
                 deviation = max(deviation, tracked.position_error)
                 if tracked.position_error > PATH_TOLERANCE_M:
-                    raise Unreachable(
-                        Reason.JOINT_LIMIT,
-                        f"the line leaves the arm's workspace at {100.0 * k / (len(t) - 1):.0f} % "
-                        f"of its length ({1000.0 * tracked.position_error:.1f} mm off)",
-                    )
+                    raise self._off_line(result, step, k / (len(t) - 1), tracked.position_error)
                 q_prev = tracked.q
             q[k] = q_prev
         return JointStream(t, q, self.names, self.drives, poses, deviation, damped)
+
+    def _off_line(
+        self, result: Solutions, step: Array, fraction: float, error: float
+    ) -> Unreachable:
+        """Why sample `fraction` of a line cannot be followed: the closed form's reason, or
+        the joint that would have to jump (a branch change at a limit)."""
+        where = f"the line leaves the arm's workspace at {100.0 * fraction:.0f} % of its length"
+        if result.reason[0] != Reason.OK:
+            return Unreachable(
+                Reason(int(result.reason[0])), f"{where}: {self.solver.explain(result, 0)}"
+            )
+        joint = int(np.argmax(np.abs(step[1:]))) + 1
+        return Unreachable(
+            Reason.JOINT_LIMIT,
+            f"{where}: {self.names[joint]} would jump {abs(step[joint]):.2f} rad to another "
+            f"solution (damped steps stay {1000.0 * error:.1f} mm off the line)",
+        )
 
 
 def arm_kinematics(

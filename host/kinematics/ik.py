@@ -176,7 +176,7 @@ class ArmSolver:
         gamma = np.arccos(np.clip(cos_gamma, -1.0, 1.0))
 
         candidates = np.empty((n, 4, ARM_JOINTS))
-        wrist_bad = np.zeros(n, dtype=bool)
+        wrist_bad = np.zeros((n, 4), dtype=bool)  # no wrist angles make that orientation
         heading = np.arctan2(planar[:, 1], planar[:, 0])
         for branch, g in enumerate((gamma, -gamma)):
             alpha1 = heading - np.arctan2(l2 * np.sin(g), l1 + l2 * np.cos(g))
@@ -185,14 +185,16 @@ class ArmSolver:
             k = axis_rotations(np.array([0.0, 0.0, 1.0]), theta1 + theta2) @ self.k_wrist
             local = np.swapaxes(k, 1, 2) @ wrist[:, :3, :3] @ self.c_wrist.T
             for flip in (0, 1):
-                q_wrist, bad = self._wrist(local, 1.0 - 2.0 * flip, cur[:, 3])
-                wrist_bad |= bad
+                q_wrist, wrist_bad[:, 2 * branch + flip] = self._wrist(
+                    local, 1.0 - 2.0 * flip, cur[:, 3]
+                )
                 column = candidates[:, 2 * branch + flip]
                 column[:, 0] = lift
                 column[:, 1] = self.sign1 * theta1
                 column[:, 2] = self.sign2 * theta2
                 column[:, 3:] = q_wrist
         candidates = self._nearest_alias(candidates, cur)
+        candidates[wrist_bad] = np.nan
         feasible = np.all(
             (candidates >= self.lower - 1e-12) & (candidates <= self.upper + 1e-12), axis=2
         ) & ~np.isnan(candidates).any(axis=2)
@@ -202,7 +204,7 @@ class ArmSolver:
         chosen = np.clip(candidates[np.arange(n), best], self.lower, self.upper)
         reason = np.full(n, Reason.OK, dtype=int)
         reason[~feasible.any(axis=1)] = Reason.JOINT_LIMIT
-        reason[wrist_bad] = Reason.WRIST
+        reason[wrist_bad.all(axis=1)] = Reason.WRIST
         reason[inside] = Reason.INSIDE_REACH
         reason[beyond] = Reason.BEYOND_REACH
         reason[(lift < self.lower[0] - 1e-12) | (lift > self.upper[0] + 1e-12)] = Reason.LIFT_RANGE
@@ -238,7 +240,6 @@ class ArmSolver:
     def _nearest_alias(self, candidates: Array, current: Array) -> Array:
         """Each revolute value moved by whole turns to the alias nearest the current state,
         preferring one within the limits."""
-        out = candidates.copy()
         cur = current[:, None, :]
         near = candidates + TWO_PI * np.round((cur - candidates) / TWO_PI)
         best = np.where(self.revolute, near, candidates)
@@ -247,8 +248,7 @@ class ArmSolver:
             inside_now = (best >= self.lower) & (best <= self.upper)
             inside_trial = (trial >= self.lower) & (trial <= self.upper)
             best = np.where(~inside_now & inside_trial, trial, best)
-        out[:] = best
-        return out
+        return best
 
     def solve(self, target: Array, current: Array | None = None) -> Array:
         """Joint values (6,) of one tool pose (4x4), nearest `current`; `Unreachable` if none."""
