@@ -98,3 +98,14 @@ def test_help_has_examples(capsys, command) -> None:
     out = capsys.readouterr().out
     assert done.value.code == EXIT_OK
     assert f"example:\n  aha {command}" in out and "exit codes:" in out
+
+
+def test_ik_speed_bench_reports_every_case_and_its_check(capsys) -> None:
+    from aharobot.bench import ik_speed
+
+    assert ik_speed.main(["--poses", "20", "--runs", "2"]) == 0
+    out = capsys.readouterr().out
+    for case in ("closed form, single", "closed form, batched (20)", "FK, single"):
+        assert f"{case}" in out
+    error_mm = float(out.split("largest FK(IK(x)) - x: ")[1].split(" mm")[0])
+    assert error_mm < 1e-4
