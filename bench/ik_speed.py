@@ -6,9 +6,10 @@ solved from the zero pose as the current state. Timed per run:
 - single: `ArmSolver.solve` called once per pose (what a teleoperation loop does);
 - batched: one `ArmSolver.solve_many` call over all the poses;
 - FK, for scale: `Chain.fk` once per pose.
-Reported: runs, the median time per pose and its spread (lowest and highest run), and
-the largest FK(IK(x)) - x error over all poses (position and angle) as the check that
-what was timed solved the poses.
+Reported: runs, the median time per pose and its spread (lowest and highest run), as
+wall time and as this process' CPU time (on a machine shared with other work the wall
+time also counts the waits for a core), and the largest FK(IK(x)) - x error over all
+poses (position and angle) as the check that what was timed solved the poses.
 
 Run: python -m aharobot.bench.ik_speed [--poses 2000] [--runs 7] [--seed 1]
 """
@@ -27,12 +28,25 @@ from aharobot.kinematics.transforms import rotation_angle
 
 
 @dataclass(frozen=True)
-class Timing:
-    name: str
-    runs: int
+class Spread:
     median_us: float  # per pose
     min_us: float
     max_us: float
+
+    @classmethod
+    def of(cls, values: Sequence[float]) -> Spread:
+        return cls(statistics.median(values), min(values), max(values))
+
+    def text(self) -> str:
+        return f"{self.median_us:8.2f} us ({self.min_us:.2f}-{self.max_us:.2f})"
+
+
+@dataclass(frozen=True)
+class Timing:
+    name: str
+    runs: int
+    wall: Spread
+    cpu: Spread
 
 
 def sample_poses(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -43,13 +57,15 @@ def sample_poses(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return states, np.stack([arm.fk(q) for q in states])
 
 
-def time_per_pose(work: Callable[[], object], count: int, runs: int) -> list[float]:
-    out = []
+def time_per_pose(work: Callable[[], object], count: int, runs: int) -> tuple[Spread, Spread]:
+    """Wall and CPU time per pose (us) of `runs` calls of `work`."""
+    wall, cpu = [], []
     for _ in range(runs):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         work()
-        out.append((time.perf_counter() - start) / count * 1e6)
-    return out
+        cpu.append((time.process_time() - start_cpu) / count * 1e6)
+        wall.append((time.perf_counter() - start) / count * 1e6)
+    return Spread.of(wall), Spread.of(cpu)
 
 
 def run(count: int, runs: int, seed: int) -> tuple[list[Timing], float, float]:
@@ -64,10 +80,7 @@ def run(count: int, runs: int, seed: int) -> tuple[list[Timing], float, float]:
     }
     timings = []
     for name, work in cases.items():
-        per_pose = time_per_pose(work, count, runs)
-        timings.append(
-            Timing(name, runs, statistics.median(per_pose), min(per_pose), max(per_pose))
-        )
+        timings.append(Timing(name, runs, *time_per_pose(work, count, runs)))
     solved = solver.solve_many(poses)
     if not solved.ok.all():
         raise RuntimeError(f"{int((~solved.ok).sum())} reachable poses did not solve")
@@ -93,7 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "time per pose: median (lowest-highest run)"
     )
     for t in timings:
-        print(f"{t.name:>34}: {t.median_us:8.2f} us ({t.min_us:.2f}-{t.max_us:.2f})")
+        print(f"{t.name:>30}: wall {t.wall.text()}  CPU {t.cpu.text()}")
     print(
         f"largest FK(IK(x)) - x: {position_error * 1e3:.2e} mm, {np.degrees(angle_error):.2e} deg"
     )

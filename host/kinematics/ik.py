@@ -27,6 +27,7 @@ PARALLEL_TOL = 1e-6  # |sin| between axes taken as parallel (the description's p
 REACH_TOL = 1e-9  # m: a wrist point this far beyond the reach counts as on its edge
 SINGULAR_TOL = 1e-9  # |projection| below which a wrist axis pair is aligned (yaw + roll coupled)
 ARM_JOINTS = 6  # lift, shoulder, elbow, three wrist joints
+Z_AXIS = np.array([0.0, 0.0, 1.0])
 
 
 class Reason(IntEnum):
@@ -175,24 +176,23 @@ class ArmSolver:
         inside = cos_gamma < -1.0 - edge
         gamma = np.arccos(np.clip(cos_gamma, -1.0, 1.0))
 
+        # Both elbow branches (+-gamma) of every pose, then both wrist solutions of each:
+        # candidate 2 * branch + flip, all in one pass of array operations.
+        g = np.stack([gamma, -gamma], axis=1)
+        heading = np.arctan2(planar[:, 1], planar[:, 0])[:, None]
+        theta1 = heading - np.arctan2(l2 * np.sin(g), l1 + l2 * np.cos(g)) - self.offset1
+        theta2 = g - self.offset2 + self.offset1
+        forearm = axis_rotations(Z_AXIS, (theta1 + theta2).ravel()) @ self.k_wrist
+        local = np.swapaxes(forearm, 1, 2) @ np.repeat(wrist[:, :3, :3], 2, axis=0)
+        local = np.repeat(local @ self.c_wrist.T, 2, axis=0)
+        signs = np.tile([1.0, -1.0], 2 * n)
+        q_wrist, wrist_bad = self._wrist(local, signs, np.repeat(cur[:, 3], 4))
         candidates = np.empty((n, 4, ARM_JOINTS))
-        wrist_bad = np.zeros((n, 4), dtype=bool)  # no wrist angles make that orientation
-        heading = np.arctan2(planar[:, 1], planar[:, 0])
-        for branch, g in enumerate((gamma, -gamma)):
-            alpha1 = heading - np.arctan2(l2 * np.sin(g), l1 + l2 * np.cos(g))
-            theta1 = alpha1 - self.offset1
-            theta2 = g - self.offset2 + self.offset1
-            k = axis_rotations(np.array([0.0, 0.0, 1.0]), theta1 + theta2) @ self.k_wrist
-            local = np.swapaxes(k, 1, 2) @ wrist[:, :3, :3] @ self.c_wrist.T
-            for flip in (0, 1):
-                q_wrist, wrist_bad[:, 2 * branch + flip] = self._wrist(
-                    local, 1.0 - 2.0 * flip, cur[:, 3]
-                )
-                column = candidates[:, 2 * branch + flip]
-                column[:, 0] = lift
-                column[:, 1] = self.sign1 * theta1
-                column[:, 2] = self.sign2 * theta2
-                column[:, 3:] = q_wrist
+        candidates[:, :, 0] = lift[:, None]
+        candidates[:, :, 1] = self.sign1 * np.repeat(theta1, 2, axis=1)
+        candidates[:, :, 2] = self.sign2 * np.repeat(theta2, 2, axis=1)
+        candidates[:, :, 3:] = q_wrist.reshape(n, 4, 3)
+        wrist_bad = wrist_bad.reshape(n, 4)  # no wrist angles make that orientation
         candidates = self._nearest_alias(candidates, cur)
         candidates[wrist_bad] = np.nan
         feasible = np.all(
@@ -211,7 +211,7 @@ class ArmSolver:
         chosen[reason != Reason.OK] = np.nan
         return Solutions(candidates, feasible, chosen, reason, lift, distance)
 
-    def _wrist(self, local: Array, sign: float, yaw_now: Array) -> tuple[Array, Array]:
+    def _wrist(self, local: Array, sign: Array, yaw_now: Array) -> tuple[Array, Array]:
         """Wrist angles with Rot(a3, q3) Rot(b4, q4) Rot(b5, q5) = local (Paden-Kahan: the
         roll axis' image fixes yaw and pitch, the remainder gives roll)."""
         v = local @ self.b5
@@ -241,7 +241,7 @@ class ArmSolver:
         """Each revolute value moved by whole turns to the alias nearest the current state,
         preferring one within the limits."""
         cur = current[:, None, :]
-        near = candidates + TWO_PI * np.round((cur - candidates) / TWO_PI)
+        near = candidates + TWO_PI * np.rint((cur - candidates) / TWO_PI)
         best = np.where(self.revolute, near, candidates)
         for turn in (0.0, TWO_PI, -TWO_PI):
             trial = np.where(self.revolute, near + turn, candidates)
