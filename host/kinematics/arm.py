@@ -23,6 +23,7 @@ from .transforms import Array
 SAMPLE_PERIOD_S = 0.015  # one arm board tick (66.7 Hz)
 JUMP_RAD = 0.3  # a step larger than this between samples is a branch change, not motion
 PATH_TOLERANCE_M = 0.002  # a damped step farther than this from the line fails the move
+PATH_TOLERANCE_RAD = math.radians(2.0)  # ... or turned this far from the path's orientation
 
 
 class ArmKinematics:
@@ -58,7 +59,8 @@ class ArmKinematics:
         s. Each sample takes the closed-form solution nearest the previous one; where that
         jumps (a branch change) or there is none, damped least-squares steps from the
         previous sample stand in, and the move fails (`Unreachable`) if they leave the line
-        by more than PATH_TOLERANCE_M."""
+        by more than PATH_TOLERANCE_M or turn off the path's orientation by more than
+        PATH_TOLERANCE_RAD."""
         start_q = np.asarray(start_q, dtype=float)
         target = np.asarray(target, dtype=float)
         self.ik(target, start_q)  # the end must be reachable: its reason otherwise
@@ -79,7 +81,10 @@ class ArmKinematics:
                 tracked = dls_track(self.chain, pose_k, q_prev, tool=self.tool)
                 damped += 1
                 deviation = max(deviation, tracked.position_error)
-                if tracked.position_error > PATH_TOLERANCE_M:
+                if (
+                    tracked.position_error > PATH_TOLERANCE_M
+                    or tracked.angle_error > PATH_TOLERANCE_RAD
+                ):
                     raise self._off_line(result, step, k / (len(t) - 1), tracked.position_error)
                 q_prev = tracked.q
             q[k] = q_prev
