@@ -359,6 +359,42 @@ def drive_and_lift_samples() -> list[Sample]:
     ]
 
 
+def bus_samples() -> list[Sample]:
+    """The servo bus pass-through: a READ of the model register and its status packet, a
+    broadcast PING answered by two servos, a broadcast WRITE (no reply)."""
+
+    def packet(*data: int) -> list[dict[str, int]]:
+        return [{"value": b} for b in data]
+
+    return [
+        ("bus_exchange", 30, {"packet": packet(0xFF, 0xFF, 4, 4, 2, 3, 2, 0xF0)}, "bus_exchange"),
+        (
+            "bus_reply",
+            31,
+            {
+                "ref_seq": 30,
+                "result": "ok",
+                "bus_time_us": 142,
+                "reply": packet(0xFF, 0xFF, 4, 4, 0, 9, 3, 0xEB),
+            },
+            "bus_reply",
+        ),
+        (
+            "bus_reply_broadcast_ping",
+            32,
+            {
+                "ref_seq": 7,
+                "result": "ok",
+                "bus_time_us": 1210,
+                "reply": packet(0xFF, 0xFF, 1, 2, 0, 0xFC, 0xFF, 0xFF, 2, 2, 0, 0xFB),
+            },
+            "bus_reply",
+        ),
+        ("bus_reply_none", 33, {"ref_seq": 65535, "result": "no_reply", "bus_time_us": 65535,
+                                "reply": []}, "bus_reply"),  # fmt: skip
+    ]
+
+
 def sample_messages(codec: Codec) -> list[Sample]:
     """(vector name, seq, plain fields, message name) for the canonical frames, in order."""
     return [
@@ -368,6 +404,7 @@ def sample_messages(codec: Codec) -> list[Sample]:
         *config_samples(),
         *telemetry_samples(),
         *drive_and_lift_samples(),
+        *bus_samples(),
     ]
 
 
@@ -760,6 +797,31 @@ def drive_and_kind_rejects(codec: Codec) -> list[RejectCase]:
     ]
 
 
+def bus_rejects(codec: Codec) -> list[RejectCase]:
+    """BUS_EXCHANGE packets shorter or longer than the schema's bounds."""
+    exchange = codec.schema.messages["bus_exchange"].id
+    return [
+        RejectCase(
+            "bus_packet_too_short",
+            "board",
+            framed(exchange, 34, bytes([5, 0xFF, 0xFF, 1, 1, 0xFD])),
+            "out_of_range",
+            34,
+            exchange,
+            "packet",
+        ),
+        RejectCase(
+            "bus_packet_too_long",
+            "board",
+            framed(exchange, 35, bytes([65]) + bytes(range(1, 66))),
+            "bad_length",
+            35,
+            exchange,
+            "packet",
+        ),
+    ]
+
+
 def reject_cases(codec: Codec) -> list[RejectCase]:
     """Every rejected-input vector, in order."""
     return [
@@ -768,6 +830,7 @@ def reject_cases(codec: Codec) -> list[RejectCase]:
         *target_value_rejects(codec),
         *command_value_rejects(codec),
         *drive_and_kind_rejects(codec),
+        *bus_rejects(codec),
     ]
 
 

@@ -909,6 +909,102 @@ inline void fill_frame31(aha::proto::Message& m) {
 }
 
 const uint8_t kFrameWire32[] = {
+    0x04, 0x01, 0x50, 0x1e, 0x0e, 0x08, 0xff, 0xff, 0x04, 0x04, 0x02, 0x03,
+    0x02, 0xf0, 0x92, 0xc6, 0x69, 0x54, 0x00,
+};
+const uint8_t kFramePayload32[] = {
+    0x08, 0xff, 0xff, 0x04, 0x04, 0x02, 0x03, 0x02, 0xf0,
+};
+inline void fill_frame32(aha::proto::Message& m) {
+  m.id = aha::proto::MsgId::kBusExchange;
+  m.body.bus_exchange = aha::proto::BusExchange{};
+  auto& b = m.body.bus_exchange;
+  b.packet_count = 8;
+  b.packet[0].value = 255u;
+  b.packet[1].value = 255u;
+  b.packet[2].value = 4u;
+  b.packet[3].value = 4u;
+  b.packet[4].value = 2u;
+  b.packet[5].value = 3u;
+  b.packet[6].value = 2u;
+  b.packet[7].value = 240u;
+}
+
+const uint8_t kFrameWire33[] = {
+    0x04, 0x01, 0x51, 0x1f, 0x02, 0x1e, 0x01, 0x02, 0x8e, 0x06, 0x08, 0xff,
+    0xff, 0x04, 0x04, 0x08, 0x09, 0x03, 0xeb, 0x13, 0x39, 0x1b, 0xd7, 0x00,
+};
+const uint8_t kFramePayload33[] = {
+    0x1e, 0x00, 0x00, 0x8e, 0x00, 0x08, 0xff, 0xff, 0x04, 0x04, 0x00, 0x09,
+    0x03, 0xeb,
+};
+inline void fill_frame33(aha::proto::Message& m) {
+  m.id = aha::proto::MsgId::kBusReply;
+  m.body.bus_reply = aha::proto::BusReply{};
+  auto& b = m.body.bus_reply;
+  b.ref_seq = 30u;
+  b.result = static_cast<BusResult>(0);
+  b.bus_time_us = 142u;
+  b.reply_count = 8;
+  b.reply[0].value = 255u;
+  b.reply[1].value = 255u;
+  b.reply[2].value = 4u;
+  b.reply[3].value = 4u;
+  b.reply[4].value = 0u;
+  b.reply[5].value = 9u;
+  b.reply[6].value = 3u;
+  b.reply[7].value = 235u;
+}
+
+const uint8_t kFrameWire34[] = {
+    0x04, 0x01, 0x51, 0x20, 0x02, 0x07, 0x01, 0x08, 0xba, 0x04, 0x0c, 0xff,
+    0xff, 0x01, 0x02, 0x06, 0xfc, 0xff, 0xff, 0x02, 0x02, 0x06, 0xfb, 0xbb,
+    0xe3, 0xbf, 0xe1, 0x00,
+};
+const uint8_t kFramePayload34[] = {
+    0x07, 0x00, 0x00, 0xba, 0x04, 0x0c, 0xff, 0xff, 0x01, 0x02, 0x00, 0xfc,
+    0xff, 0xff, 0x02, 0x02, 0x00, 0xfb,
+};
+inline void fill_frame34(aha::proto::Message& m) {
+  m.id = aha::proto::MsgId::kBusReply;
+  m.body.bus_reply = aha::proto::BusReply{};
+  auto& b = m.body.bus_reply;
+  b.ref_seq = 7u;
+  b.result = static_cast<BusResult>(0);
+  b.bus_time_us = 1210u;
+  b.reply_count = 12;
+  b.reply[0].value = 255u;
+  b.reply[1].value = 255u;
+  b.reply[2].value = 1u;
+  b.reply[3].value = 2u;
+  b.reply[4].value = 0u;
+  b.reply[5].value = 252u;
+  b.reply[6].value = 255u;
+  b.reply[7].value = 255u;
+  b.reply[8].value = 2u;
+  b.reply[9].value = 2u;
+  b.reply[10].value = 0u;
+  b.reply[11].value = 251u;
+}
+
+const uint8_t kFrameWire35[] = {
+    0x04, 0x01, 0x51, 0x21, 0x06, 0xff, 0xff, 0x01, 0xff, 0xff, 0x05, 0x0f,
+    0xf6, 0x1d, 0xe7, 0x00,
+};
+const uint8_t kFramePayload35[] = {
+    0xff, 0xff, 0x01, 0xff, 0xff, 0x00,
+};
+inline void fill_frame35(aha::proto::Message& m) {
+  m.id = aha::proto::MsgId::kBusReply;
+  m.body.bus_reply = aha::proto::BusReply{};
+  auto& b = m.body.bus_reply;
+  b.ref_seq = 65535u;
+  b.result = static_cast<BusResult>(1);
+  b.bus_time_us = 65535u;
+  b.reply_count = 0;
+}
+
+const uint8_t kFrameWire36[] = {
     0xff, 0x01, 0x03, 0x0b, 0x0a, 0x04, 0x03, 0x02, 0x01, 0x5a, 0x5a, 0x5a,
     0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a,
     0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a,
@@ -937,7 +1033,7 @@ const uint8_t kFrameWire32[] = {
     0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0xc4, 0x30,
     0x89, 0xc6, 0x00,
 };
-const uint8_t kFramePayload32[] = {
+const uint8_t kFramePayload36[] = {
     0x04, 0x03, 0x02, 0x01, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a,
     0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a,
     0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a,
@@ -965,7 +1061,7 @@ const uint8_t kFramePayload32[] = {
     0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a, 0x5a,
     0x5a, 0x5a, 0x5a, 0x5a,
 };
-inline void fill_frame32(aha::proto::Message& m) {
+inline void fill_frame36(aha::proto::Message& m) {
   m.id = aha::proto::MsgId::kPing;
   m.body.ping = aha::proto::Ping{};
   auto& b = m.body.ping;
@@ -1005,7 +1101,11 @@ const FrameVector kFrames[] = {
     {"lift_home", 20, kFrameWire29, sizeof(kFrameWire29), kFramePayload29, 1, fill_frame29, true},
     {"get_lift_status", 21, kFrameWire30, sizeof(kFrameWire30), kFramePayload30, 0, fill_frame30, true},
     {"lift_status", 22, kFrameWire31, sizeof(kFrameWire31), kFramePayload31, 15, fill_frame31, true},
-    {"ping_from_newer_peer", 2571, kFrameWire32, sizeof(kFrameWire32), kFramePayload32, 304, fill_frame32, false},
+    {"bus_exchange", 30, kFrameWire32, sizeof(kFrameWire32), kFramePayload32, 9, fill_frame32, true},
+    {"bus_reply", 31, kFrameWire33, sizeof(kFrameWire33), kFramePayload33, 14, fill_frame33, true},
+    {"bus_reply_broadcast_ping", 32, kFrameWire34, sizeof(kFrameWire34), kFramePayload34, 18, fill_frame34, true},
+    {"bus_reply_none", 33, kFrameWire35, sizeof(kFrameWire35), kFramePayload35, 6, fill_frame35, true},
+    {"ping_from_newer_peer", 2571, kFrameWire36, sizeof(kFrameWire36), kFramePayload36, 304, fill_frame36, false},
 };
 
 const uint8_t kRejectWire0[] = {
@@ -1287,6 +1387,19 @@ const uint8_t kRejectWire33[] = {
     0x04, 0x01, 0x10, 0x1a, 0x02, 0x01, 0x01, 0x01, 0x01, 0x07, 0x3f, 0x03,
     0x19, 0x57, 0xe9, 0xd3, 0x00,
 };
+const uint8_t kRejectWire34[] = {
+    0x04, 0x01, 0x50, 0x22, 0x0b, 0x05, 0xff, 0xff, 0x01, 0x01, 0xfd, 0x0c,
+    0xa2, 0x30, 0x5a, 0x00,
+};
+const uint8_t kRejectWire35[] = {
+    0x04, 0x01, 0x50, 0x23, 0x47, 0x41, 0x01, 0x02, 0x03, 0x04, 0x05, 0x06,
+    0x07, 0x08, 0x09, 0x0a, 0x0b, 0x0c, 0x0d, 0x0e, 0x0f, 0x10, 0x11, 0x12,
+    0x13, 0x14, 0x15, 0x16, 0x17, 0x18, 0x19, 0x1a, 0x1b, 0x1c, 0x1d, 0x1e,
+    0x1f, 0x20, 0x21, 0x22, 0x23, 0x24, 0x25, 0x26, 0x27, 0x28, 0x29, 0x2a,
+    0x2b, 0x2c, 0x2d, 0x2e, 0x2f, 0x30, 0x31, 0x32, 0x33, 0x34, 0x35, 0x36,
+    0x37, 0x38, 0x39, 0x3a, 0x3b, 0x3c, 0x3d, 0x3e, 0x3f, 0x40, 0x41, 0x56,
+    0x44, 0xbc, 0x1d, 0x00,
+};
 const RejectVector kRejects[] = {
     {"crc_flipped", Receiver::kBoard, kRejectWire0, sizeof(kRejectWire0), ErrorCode::kCrcMismatch, true, 515, 3, kNoField, kNoField},
     {"cobs_block_cut", Receiver::kBoard, kRejectWire1, sizeof(kRejectWire1), ErrorCode::kBadCobs, true, 515, 3, kNoField, kNoField},
@@ -1322,6 +1435,8 @@ const RejectVector kRejects[] = {
     {"drive_pwm_beyond_limit", Receiver::kBoard, kRejectWire31, sizeof(kRejectWire31), ErrorCode::kOutOfRange, true, 27, 21, 2, 1},
     {"drive_too_long", Receiver::kBoard, kRejectWire32, sizeof(kRejectWire32), ErrorCode::kOutOfRange, true, 28, 21, 3, kNoField},
     {"target_kind_unknown", Receiver::kBoard, kRejectWire33, sizeof(kRejectWire33), ErrorCode::kBadEnum, true, 26, 16, 3, kNoField},
+    {"bus_packet_too_short", Receiver::kBoard, kRejectWire34, sizeof(kRejectWire34), ErrorCode::kOutOfRange, true, 34, 80, 0, kNoField},
+    {"bus_packet_too_long", Receiver::kBoard, kRejectWire35, sizeof(kRejectWire35), ErrorCode::kBadLength, true, 35, 80, 0, kNoField},
 };
 
 const uint8_t kStream0[] = {

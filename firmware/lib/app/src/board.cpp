@@ -42,6 +42,7 @@ Board::Board(servo::Transport& servo_link, HostSink& host, Clock& clock, Storage
       lift_(role_ == proto::BoardRole::kLift ? lift : nullptr, options.lift,
             options.lift_home_on_start, period_us_, clock, host_, watchdog_),
       telemetry_(host_, options.telemetry_divider, options.health_period_ms),
+      pass_(servo_link, options.bus, clock, host_, servo_, role_ != proto::BoardRole::kLift),
       n_groups_(0),
       host_mismatch_(false),
       started_(false),
@@ -115,6 +116,8 @@ void Board::on_board_message(const proto::Header& h, const proto::Message& m) {
     case proto::MsgId::kSaveConfig:
       if (!config_.save(servo_.table(), role_)) return host_.error(h, ErrorCode::kStorageFailed);
       return host_.ack(h);
+    case proto::MsgId::kBusExchange:
+      return pass_.on_exchange(h, m.body.bus_exchange);
     case proto::MsgId::kRestoreDefaults:
       if (!servo_.restore_defaults(role_)) return host_.error(h, ErrorCode::kBusy);
       config_.restored(servo_.table());
@@ -243,13 +246,15 @@ void Board::tick(uint32_t now_us) {
   bus.tick_wire_us = 0;
 
   // 1. the command watchdog; 2. each group's tick (servos: read, control, write,
-  // health; lift: step generation); 3. the reports.
+  // health; lift: step generation); 3. the reports; 4. the bus pass-through.
   for (uint8_t g = 0; g < n_groups_; ++g) watchdog_.check(now_us, *groups_[g]);
   for (uint8_t g = 0; g < n_groups_; ++g) groups_[g]->run(now_us);
   const TickTiming previous{stats_.last_tick_us, stats_.last_bus_us, stats_.overruns};
   telemetry_.send_telemetry(tick_, now_us, status_bits(), groups_, n_groups_, servo_.servos(),
                             previous);
   telemetry_.send_health(now_us, servo_.servos());
+  // 4. a BUS_EXCHANGE (and the re-probes after pass-through writes) in the time left.
+  pass_.run(t0, period_us_);
   ++tick_;
   host_.set_tick(tick_);
   bus.in_tick = false;

@@ -7,6 +7,7 @@
 //   joint groups    ServoJoints (servo_joints.hpp: servos, controllers, MOTOR_DRIVE) or
 //                   LiftJoints (lift_joints.hpp: stepper axes), behind JointGroup
 //   TelemetrySender TELEMETRY and SERVO_HEALTH (telemetry.hpp)
+//   BusPassThrough  BUS_EXCHANGE in the tick's spare time (bus_passthrough.hpp)
 //
 //   glue:  Board board(transport, host_sink, clock, storage, options);
 //          board.start();                        // config, servo probe; torque stays off
@@ -22,6 +23,7 @@
 
 #include "app_config.hpp"
 #include "app_interfaces.hpp"
+#include "bus_passthrough.hpp"
 #include "config_keeper.hpp"
 #include "host_link.hpp"
 #include "joint_group.hpp"
@@ -113,6 +115,7 @@ class Board final : private HostLink::Handler {
   bool estop_latched() const;
   const servo::StsBus& bus() const { return servo_.servos().bus(); }
   const proto::Counters& host_counters() const { return host_.decoder_counters(); }
+  const BusPassThrough& pass_through() const { return pass_; }
 
  private:
   static constexpr uint8_t kMaxGroups = 2;
@@ -142,6 +145,7 @@ class Board final : private HostLink::Handler {
   ServoJoints servo_;
   LiftJoints lift_;
   TelemetrySender telemetry_;
+  BusPassThrough pass_;
   JointGroup* groups_[kMaxGroups];
   uint8_t n_groups_;
 

@@ -45,6 +45,8 @@ class ServoJoints final : public JointGroup {
   bool stop_stream(uint8_t j, WatchdogAction action) override;
   uint16_t joint_fault(uint8_t j) const override;
   bool joint_torque(uint8_t j) const override;
+  // Closed loop or an open-loop drive: the joint's servos may have torque.
+  bool joint_powered(uint8_t j) const { return joint_torque(j) || drive_.driving(j % kMaxJoints); }
   bool estop_latched() const override { return estop_; }
   uint32_t faults_raised() const override { return faults_raised_; }
   uint16_t status_bits() const override;

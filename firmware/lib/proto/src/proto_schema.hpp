@@ -12,7 +12,7 @@ namespace proto {
 
 constexpr uint8_t kProtocolVersion = 1;
 // First 4 bytes of SHA-256 over the parsed schema; reported in INFO.
-constexpr uint32_t kSchemaHash = 0x7c4d705bu;
+constexpr uint32_t kSchemaHash = 0x4caeaef6u;
 // Header: version u8, message id u8, sequence u16 LE.
 constexpr size_t kHeaderBytes = 4;
 constexpr size_t kCrcBytes = 4;     // CRC-32/ISO-HDLC of header + payload, LE
@@ -470,6 +470,42 @@ constexpr uint8_t kOverload = 0x20u;
 constexpr uint8_t kKnownMask = 0x2fu;
 }  // namespace servo_error
 
+// Outcome of one BUS_EXCHANGE that the board accepted and ran.
+// (open: unknown values pass)
+enum class BusResult : uint8_t {
+  kOk = 0,  // reply bytes arrived; `reply` holds them as they came off the bus
+  kNoReply = 1,  // nothing arrived within the reply window (a broadcast WRITE expects nothing)
+  kNoTime = 2,  // no tick had the spare time for the exchange within 8 ticks; nothing was sent
+  kSendFailed = 3,  // the servo UART did not take the packet
+};
+template <>
+struct EnumBase<BusResult> {
+  using type = uint8_t;
+};
+constexpr bool is_known(BusResult v) {
+  switch (v) {
+    case BusResult::kOk:
+    case BusResult::kNoReply:
+    case BusResult::kNoTime:
+    case BusResult::kSendFailed:
+      return true;
+  }
+  return false;
+}
+constexpr const char* name_of(BusResult v) {
+  switch (v) {
+    case BusResult::kOk:
+      return "ok";
+    case BusResult::kNoReply:
+      return "no_reply";
+    case BusResult::kNoTime:
+      return "no_time";
+    case BusResult::kSendFailed:
+      return "send_failed";
+  }
+  return "?";
+}
+
 enum class MsgId : uint8_t {
   kHello = 0x01,
   kInfo = 0x02,
@@ -493,6 +529,8 @@ enum class MsgId : uint8_t {
   kLiftHome = 0x40,
   kGetLiftStatus = 0x41,
   kLiftStatus = 0x42,
+  kBusExchange = 0x50,
+  kBusReply = 0x51,
 };
 
 // One joint as the board names it.
@@ -677,6 +715,19 @@ struct LiftAxis {
         && v.enumeration(EnumInfo<LiftState>{1, "state", false, false, LiftState::kUnhomed}, s.state)
         && v.number(NumInfo<float>{2, "position", -2.0f, 2.0f, false, 0.0f}, s.position)
         && v.boolean(BoolInfo{3, "switch_active", false, false}, s.switch_active);
+  }
+};
+
+// One byte of a servo bus packet.
+struct BusByte {
+  uint8_t value;
+
+  static constexpr bool kHasKey = false;
+  static constexpr uint8_t kKeyField = kNoField;
+  static uint8_t key(const BusByte&) { return 0; }
+  template <class V, class S>
+  static bool visit(V& v, S& s) {
+    return v.number(NumInfo<uint8_t>{0, "value", 0u, 255u, false, 0u}, s.value);
   }
 };
 
@@ -1176,6 +1227,48 @@ struct LiftStatus {
   static uint8_t broken_rule(const LiftStatus&) { return kNoField; }
 };
 
+// One Feetech instruction packet (PING, READ or WRITE) for the board's servo bus, sent in the spare time at the end of a tick; answered by BUS_REPLY, or ERROR when the board refuses it (bad packet, torque on, e-stop).
+struct BusExchange {
+  static constexpr MsgId kId = MsgId::kBusExchange;
+  static constexpr Direction kDirection = Direction::kToBoard;
+  static constexpr size_t kMinPayload = 7;
+  static constexpr size_t kMaxPayload = 65;
+  // the whole packet: FF FF id length instruction parameters checksum
+  uint8_t packet_count;
+  BusByte packet[64];
+
+  template <class V, class S>
+  static bool visit(V& v, S& s) {
+    return v.array(ArrayInfo{0, "packet", 6u, 64u, false}, s.packet, s.packet_count);
+  }
+  static uint8_t broken_rule(const BusExchange&) { return kNoField; }
+};
+
+// What the servo bus answered to one BUS_EXCHANGE: the bytes that arrived until the line went quiet, the reply was complete or the reply window ended.
+struct BusReply {
+  static constexpr MsgId kId = MsgId::kBusReply;
+  static constexpr Direction kDirection = Direction::kToHost;
+  static constexpr size_t kMinPayload = 6;
+  static constexpr size_t kMaxPayload = 134;
+  // sequence number of the BUS_EXCHANGE
+  uint16_t ref_seq;
+  BusResult result;
+  // [us] from sending the packet to the end of the reply (saturates)
+  uint16_t bus_time_us;
+  // the reply bytes: one status packet, several for a broadcast PING
+  uint8_t reply_count;
+  BusByte reply[128];
+
+  template <class V, class S>
+  static bool visit(V& v, S& s) {
+    return v.number(NumInfo<uint16_t>{0, "ref_seq", 0u, 65535u, false, 0u}, s.ref_seq)
+        && v.enumeration(EnumInfo<BusResult>{1, "result", true, false, BusResult::kOk}, s.result)
+        && v.number(NumInfo<uint16_t>{2, "bus_time_us", 0u, 65535u, false, 0u}, s.bus_time_us)
+        && v.array(ArrayInfo{3, "reply", 0u, 128u, false}, s.reply, s.reply_count);
+  }
+  static uint8_t broken_rule(const BusReply&) { return kNoField; }
+};
+
 // Any message, tagged by id.
 struct Message {
   MsgId id;
@@ -1202,6 +1295,8 @@ struct Message {
     LiftHome lift_home;
     GetLiftStatus get_lift_status;
     LiftStatus lift_status;
+    BusExchange bus_exchange;
+    BusReply bus_reply;
   } body;
 };
 
@@ -1253,6 +1348,10 @@ auto with_body(M& msg, F& f) -> decltype(f.unknown()) {
       return f(msg.body.get_lift_status);
     case MsgId::kLiftStatus:
       return f(msg.body.lift_status);
+    case MsgId::kBusExchange:
+      return f(msg.body.bus_exchange);
+    case MsgId::kBusReply:
+      return f(msg.body.bus_reply);
   }
   return f.unknown();
 }
@@ -1279,6 +1378,8 @@ constexpr const char* const kServoHealthFieldNames[] = {"servos", "servos.servo_
 constexpr const char* const kLiftHomeFieldNames[] = {"axis_mask"};
 constexpr const char* const kGetLiftStatusFieldNames[] = {nullptr};
 constexpr const char* const kLiftStatusFieldNames[] = {"axes", "axes.axis", "axes.state", "axes.position", "axes.switch_active"};
+constexpr const char* const kBusExchangeFieldNames[] = {"packet", "packet.value"};
+constexpr const char* const kBusReplyFieldNames[] = {"ref_seq", "result", "bus_time_us", "reply", "reply.value"};
 
 constexpr MessageMeta kMessages[] = {
     {0x01, "hello", Direction::kToBoard, 5, 5, 2, kHelloFieldNames},
@@ -1303,8 +1404,10 @@ constexpr MessageMeta kMessages[] = {
     {0x40, "lift_home", Direction::kToBoard, 1, 1, 1, kLiftHomeFieldNames},
     {0x41, "get_lift_status", Direction::kToBoard, 0, 0, 0, kGetLiftStatusFieldNames},
     {0x42, "lift_status", Direction::kToHost, 1, 15, 5, kLiftStatusFieldNames},
+    {0x50, "bus_exchange", Direction::kToBoard, 7, 65, 2, kBusExchangeFieldNames},
+    {0x51, "bus_reply", Direction::kToHost, 6, 134, 5, kBusReplyFieldNames},
 };
-constexpr size_t kMessageCount = 22;
+constexpr size_t kMessageCount = 24;
 
 constexpr const MessageMeta* find_message(uint8_t id) {
   for (const MessageMeta& meta : kMessages) {
