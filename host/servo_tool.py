@@ -1,6 +1,7 @@
 """`aha servo`: find, number and configure the STS3215 servos of a bus, through a USB bus
-adapter (Feetech URT-1, Waveshare driver board) and Feetech's Python SDK (`scservo_sdk`,
-PyPI ftservo-python-sdk).
+adapter (Feetech URT-1, Waveshare driver board) or through an arm or head board's bus
+pass-through (`--board PORT`, servo_board_port.py), with Feetech's Python SDK
+(`scservo_sdk`, PyPI ftservo-python-sdk) either way.
 
 - `scan`: every servo that answers a broadcast PING (or a PING to each ID of `--ids`),
   with model, firmware, mode, voltage and temperature;
@@ -82,16 +83,19 @@ def layout_slots(layout: str) -> list[tuple[int, str]]:
 
 
 class FeetechBus:
-    """A servo bus on a serial port, spoken to through Feetech's SDK."""
+    """A servo bus spoken to through Feetech's SDK: on a serial port (a USB bus adapter) or
+    on a port object of the SDK's PortHandler interface (`BoardBusPort`: a board's bus)."""
 
-    def __init__(self, port: str, baud: int = DEFAULT_BUS_BAUD) -> None:
+    def __init__(self, port: str | Any, baud: int = DEFAULT_BUS_BAUD) -> None:
         sdk = _sdk()
         self._sdk = sdk
-        self.port = sdk.PortHandler(port)
+        self.port = sdk.PortHandler(port) if isinstance(port, str) else port
         try:
             opened = self.port.openPort() and self.port.setBaudRate(baud)
         except Exception as exc:  # pyserial's errors, whatever the platform
             raise LinkError(f"cannot open {port}: {exc}") from exc
+        if not opened and not isinstance(port, str):
+            raise ServoToolError(f"the board's bus runs at {port.getBaudRate()} baud, not {baud}")
         if not opened:
             raise LinkError(f"cannot open {port} at {baud} baud")
         self.packets = sdk.sms_sts(self.port)
@@ -299,29 +303,46 @@ def _id_range(text: str) -> list[int]:
 
 
 def run(args: argparse.Namespace) -> int:
+    board_port = getattr(args, "board", None)
+    if board_port:
+        if getattr(args, "port", None):
+            raise ServoToolError("give --port (a bus adapter) or --board (a board), not both")
+        from .board import Board
+        from .servo_board_port import BoardBusPort
+
+        board = Board.open(board_port, baudrate=args.baud, timeout=args.timeout)
+        with board, FeetechBus(BoardBusPort(board), args.bus_baud) as bus:
+            return act(bus, args)
     port = getattr(args, "port", None) or os.environ.get("AHA_PORT")
     if not port:
-        raise ServoToolError("no port given: use --port PORT (the bus adapter) or set AHA_PORT")
+        raise ServoToolError(
+            "no port given: use --port PORT (the bus adapter), --board PORT or set AHA_PORT"
+        )
     with FeetechBus(port, args.bus_baud) as bus:
-        action = args.servo_action
-        if action == "scan":
-            servos, garbled = scan(bus, args.ids)
-            for servo in servos:
-                print(servo.line())
-            if garbled:
-                print("some replies collided: two servos share an id", file=sys.stderr)
-            if not servos:
-                print("no servo answers", file=sys.stderr)
-        elif action == "set-id":
-            set_id(bus, args.old, args.new)
-            print(f"servo {args.old} is now id {args.new}")
-        elif action == "setup":
-            setup(bus, args.layout, lambda message: input(f"{message}, then press Enter "))
-        elif action == "read":
-            print(bus.read(args.id, *register_address(args.register)))
-        else:
-            address, size = register_address(args.register)
-            bus.write_kept(args.id, address, size, args.value)
+        return act(bus, args)
+
+
+def act(bus: FeetechBus, args: argparse.Namespace) -> int:
+    """The action of an `aha servo` command line, on an open bus."""
+    action = args.servo_action
+    if action == "scan":
+        servos, garbled = scan(bus, args.ids)
+        for servo in servos:
+            print(servo.line())
+        if garbled:
+            print("some replies collided: two servos share an id", file=sys.stderr)
+        if not servos:
+            print("no servo answers", file=sys.stderr)
+    elif action == "set-id":
+        set_id(bus, args.old, args.new)
+        print(f"servo {args.old} is now id {args.new}")
+    elif action == "setup":
+        setup(bus, args.layout, lambda message: input(f"{message}, then press Enter "))
+    elif action == "read":
+        print(bus.read(args.id, *register_address(args.register)))
+    else:
+        address, size = register_address(args.register)
+        bus.write_kept(args.id, address, size, args.value)
     return 0
 
 
@@ -329,18 +350,27 @@ def register(commands: Any) -> argparse.ArgumentParser:
     """Add `servo` to the `aha` command tree (`commands.add`, as every command module does)."""
     servo = commands.add(
         "servo",
-        "find, number and configure the servos of a bus through a USB bus adapter",
+        "find, number and configure the servos of a bus through a USB bus adapter or a board",
         "scan [--ids 0-253]     every servo: id, model, firmware, mode, voltage, temperature\n"
         "set-id OLD NEW         renumber a servo (refuses an id already taken)\n"
         "setup LAYOUT           number a board's servos, connected one at a time (arm, head)\n"
         "read ID REG            one register, by name or address\n"
-        "write ID REG VALUE     one register (EEPROM unlocked and locked around it)",
+        "write ID REG VALUE     one register (EEPROM unlocked and locked around it)\n\n"
+        "--port is a USB bus adapter on the servo bus; --board is an arm or head board's\n"
+        "host port: its pass-through reaches the servos, writes only to servos of joints\n"
+        "with torque off, never switches torque on, and probes every servo it wrote again.",
         "  aha servo --port /dev/ttyUSB0 scan\n  aha servo --port /dev/ttyUSB0 setup arm\n"
-        "  aha servo --port /dev/ttyUSB0 read 4 present_voltage",
+        "  aha servo --port /dev/ttyUSB0 read 4 present_voltage\n"
+        "  aha servo --board /dev/ttyACM0 scan",
         run,
     )
     servo.add_argument(
         "--bus-baud", type=int, default=DEFAULT_BUS_BAUD, help="the servos' baud rate"
+    )
+    servo.add_argument(
+        "--board",
+        metavar="PORT",
+        help="reach the bus through this arm or head board (its host port) instead of --port",
     )
     actions = servo.add_subparsers(dest="servo_action", metavar="ACTION", required=True)
     scan_parser = actions.add_parser("scan", help="list the servos on the bus")
