@@ -390,8 +390,12 @@ def bus_samples() -> list[Sample]:
             },
             "bus_reply",
         ),
-        ("bus_reply_none", 33, {"ref_seq": 65535, "result": "no_reply", "bus_time_us": 65535,
-                                "reply": []}, "bus_reply"),  # fmt: skip
+        (
+            "bus_reply_none",
+            33,
+            {"ref_seq": 65535, "result": "no_reply", "bus_time_us": 65535, "reply": []},
+            "bus_reply",
+        ),
     ]
 
 

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 import pytest
 from aharobot import servo_tool
 from aharobot.board import Board
-from aharobot.errors import BoardError
+from aharobot.errors import EXIT_USAGE, BoardError
 from aharobot.protocol import messages as m
 from aharobot.servo_board_port import BoardBusPort
 from aharobot.sim import control_table as ct
@@ -139,29 +139,34 @@ def test_a_servo_renumbered_away_faults_its_joint_until_it_is_back(board, bus):
     assert board.current_states()["gripper"].fault == 0
 
 
-def test_setup_through_the_board_of_twelve_factory_fresh_servos():
-    """An arm board whose servos come fresh from the box, one at a time, numbered through
-    its own pass-through; CLEAR_FAULT then finds every joint."""
-    for served in serve(board_for(board="arm", factory=True)):
-        sim = served.sil.sim
-        with served.lock:
-            for wiring_id in sim.plant.servo_ids:
-                sim.bus.faults.disconnect(wiring_id)
-        boxes = iter(sim.plant.servo_ids)
+@pytest.fixture
+def served_unplugged() -> Iterator[ServedBoard]:
+    """An arm board whose twelve servos are factory-fresh (all id 1) and not connected."""
+    sim = board_for(board="arm", factory=True)
+    for wiring_id in sim.plant.servo_ids:
+        sim.bus.faults.disconnect(wiring_id)
+    yield from serve(sim)
 
-        def plug_the_next_one(message: str) -> None:
-            with served.lock:
-                wiring_id = next(boxes)
-                sim.bus.faults.reconnect(wiring_id)
-                sim.bus.power_cycle(wiring_id)
 
-        with Board.open(served.path, timeout=1.0) as board:
-            assert all(s.fault != 0 for s in board.current_states().values())  # all missing
-            with servo_tool.FeetechBus(BoardBusPort(board)) as bus:
-                done = servo_tool.setup(bus, "arm", plug_the_next_one, say=lambda _: None)
-            assert done == arm_ids()
-            board.clear_fault()
-            assert all(s.fault == 0 for s in board.current_states().values())
+def test_setup_through_the_board_of_twelve_factory_fresh_servos(served_unplugged):
+    """The servos come fresh from the box, one at a time, numbered through the board's own
+    pass-through; CLEAR_FAULT then finds every joint."""
+    sim = served_unplugged.sil.sim
+    boxes = iter(sim.plant.servo_ids)
+
+    def plug_the_next_one(message: str) -> None:
+        with served_unplugged.lock:
+            wiring_id = next(boxes)
+            sim.bus.faults.reconnect(wiring_id)
+            sim.bus.power_cycle(wiring_id)
+
+    with Board.open(served_unplugged.path, timeout=1.0) as board:
+        assert all(s.fault != 0 for s in board.current_states().values())  # all missing
+        with servo_tool.FeetechBus(BoardBusPort(board)) as bus:
+            done = servo_tool.setup(bus, "arm", plug_the_next_one, say=lambda _: None)
+        assert done == arm_ids()
+        board.clear_fault()
+        assert all(s.fault == 0 for s in board.current_states().values())
 
 
 def test_bad_packets_are_refused_whole(sil_arm):
@@ -188,11 +193,12 @@ def test_bad_packets_are_refused_whole(sil_arm):
     assert bytes(b.value for b in reply.reply) == bytes(packet(0xFF, 0xFF, 4, 2, 0))
     assert refused(exchange(*ping[:-1], ping[-1] ^ 1), "inconsistent", 5)  # checksum
     assert refused(exchange(0xFE, *ping[1:]), "inconsistent", 0)  # header
-    assert refused(exchange(*packet(0xFF, 0xFF, 4, 3, 0x01, 0)), "inconsistent", 3)  # ping + param
+    assert refused(exchange(*packet(0xFF, 0xFF, 4, 3, 0x01, 0)), "inconsistent", 3)  # a param
     assert refused(exchange(*packet(0xFF, 0xFF, 0xFE, 4, 0x02, 56, 2)), "inconsistent", 2)
     assert refused(exchange(*packet(0xFF, 0xFF, 4, 4, 0x02, 56, 0)), "out_of_range", 6)
-    assert refused(exchange(*packet(0xFF, 0xFF, 4, 4, 0x04, 55, 0)), "not_supported", 4)  # REG_WRITE
-    assert refused(exchange(*packet(0xFF, 0xFF, 4, 5, 0x03, 39, 0, 1)), "not_supported", 7)  # torque on
+    reg_write, write = 0x04, 0x03
+    assert refused(exchange(*packet(0xFF, 0xFF, 4, 4, reg_write, 55, 0)), "not_supported", 4)
+    assert refused(exchange(*packet(0xFF, 0xFF, 4, 5, write, 39, 0, 1)), "not_supported", 7)
     assert refused(exchange(*packet(0xFF, 0xFF, 0xFE, 4, 0x03, 5, 9)), "inconsistent", 2)
     assert refused(exchange(*packet(0xFF, 0xFF, 4, 4, 0x03, 5, 12)), "inconsistent", 6)  # taken
     (none,) = exchange(*packet(0xFF, 0xFF, 30, 2, 0x01))  # no servo 30
@@ -211,3 +217,18 @@ def test_a_lift_board_has_no_bus_to_pass_through():
         assert error.code == m.ErrorCode.NOT_SUPPORTED
     finally:
         lift.close()
+
+
+def test_the_cli_reaches_the_bus_through_the_board(served, capsys):
+    from aharobot.cli.main import main
+
+    assert main(["servo", "--board", served.path, "scan"]) == 0
+    assert capsys.readouterr().out.count("model 777") == len(arm_ids())
+    assert main(["servo", "--board", served.path, "write", "13", "return_delay", "0"]) == 0
+    assert main(["servo", "--board", served.path, "read", "13", "return_delay"]) == 0
+    assert capsys.readouterr().out.strip() == "0"
+    # One way to the bus at a time, and only at the board's own rate.
+    assert main(["servo", "--board", served.path, "--port", "/dev/null", "scan"]) == EXIT_USAGE
+    assert "not both" in capsys.readouterr().err
+    assert main(["servo", "--board", served.path, "--bus-baud", "500000", "scan"]) == EXIT_USAGE
+    assert "runs at 1000000 baud" in capsys.readouterr().err
