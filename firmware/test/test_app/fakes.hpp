@@ -173,6 +173,8 @@ class Bus final : public servo::Transport {
           read_block(it->second, addr, len, block);
           reply(it->second, params[k], block, len);
         }
+      } else if (instr == 0x01) {  // broadcast PING: every servo answers, in id order
+        for (auto& kv : servos) reply(kv.second, kv.first, nullptr, 0);
       } else if (instr == 0x03 && np >= 2) {  // broadcast WRITE
         if (params[0] == 40 && params[1] == 0) ++broadcast_torque_off;
         for (auto& kv : servos) {
