@@ -804,25 +804,13 @@ def drive_and_kind_rejects(codec: Codec) -> list[RejectCase]:
 def bus_rejects(codec: Codec) -> list[RejectCase]:
     """BUS_EXCHANGE packets shorter or longer than the schema's bounds."""
     exchange = codec.schema.messages["bus_exchange"].id
+    cases = (
+        ("bus_packet_too_short", 34, bytes([5, 0xFF, 0xFF, 1, 1, 0xFD]), "out_of_range"),
+        ("bus_packet_too_long", 35, bytes([65]) + bytes(range(1, 66)), "bad_length"),
+    )
     return [
-        RejectCase(
-            "bus_packet_too_short",
-            "board",
-            framed(exchange, 34, bytes([5, 0xFF, 0xFF, 1, 1, 0xFD])),
-            "out_of_range",
-            34,
-            exchange,
-            "packet",
-        ),
-        RejectCase(
-            "bus_packet_too_long",
-            "board",
-            framed(exchange, 35, bytes([65]) + bytes(range(1, 66))),
-            "bad_length",
-            35,
-            exchange,
-            "packet",
-        ),
+        RejectCase(name, "board", framed(exchange, seq, payload), code, seq, exchange, "packet")
+        for name, seq, payload, code in cases
     ]
 
 

@@ -4,19 +4,16 @@
 
 #include "fakes.hpp"
 
-using namespace aha;
-using fake::Host;
-using fake::Rig;
+using namespace fake;  // Host, Rig and the aha namespaces
 using proto::ErrorCode;
 using proto::MsgId;
-namespace jf = proto::joint_fault;
 
 namespace {
 
 // A whole instruction packet: FF FF id len instr params checksum.
 proto::BusExchange packet(uint8_t id, uint8_t instr, std::initializer_list<uint8_t> params) {
   proto::BusExchange m{};
-  fake::Bytes p = {0xFF, 0xFF, id, static_cast<uint8_t>(params.size() + 2), instr};
+  Bytes p = {0xFF, 0xFF, id, static_cast<uint8_t>(params.size() + 2), instr};
   p.insert(p.end(), params.begin(), params.end());
   unsigned sum = 0;
   for (size_t k = 2; k < p.size(); ++k) sum += p[k];
@@ -38,9 +35,9 @@ proto::Error error_of(const std::vector<proto::Message>& v) {
   return out;
 }
 
-size_t pings_to(const fake::Bus& bus, uint8_t id) {
+size_t pings_to(const Bus& bus, uint8_t id) {
   size_t n = 0;
-  for (const fake::Bytes& r : bus.requests) n += (r[2] == id && r[4] == kPing) ? 1 : 0;
+  for (const Bytes& r : bus.requests) n += (r[2] == id && r[4] == kPing) ? 1 : 0;
   return n;
 }
 
@@ -105,7 +102,7 @@ TEST_CASE("pass-through: packets that are not one whole PING, READ or WRITE are 
 TEST_CASE("pass-through: writes only to servos of unpowered joints, never torque on") {
   Rig rig;
   app::Board& b = rig.make_unwatched();
-  rig.send(fake::torque(0x02, true));  // elbow: servos 8-11
+  rig.send(torque(0x02, true));  // elbow: servos 8-11
   rig.ticks(2);
   REQUIRE(b.joint_torque(1));
   proto::Error e = error_of(rig.send(packet(8, kWrite, {7, 0})));
@@ -130,7 +127,7 @@ TEST_CASE("pass-through: writes only to servos of unpowered joints, never torque
   // No id twice, no renumbering by broadcast.
   e = error_of(rig.send(packet(12, kWrite, {5, 13})));
   CHECK(e.code == ErrorCode::kInconsistent);
-  rig.send(fake::torque(0xFF, false));
+  rig.send(torque(0xFF, false));
   e = error_of(rig.send(packet(kBroadcast, kWrite, {5, 30})));
   CHECK(e.code == ErrorCode::kInconsistent);
   // During an e-stop no write passes.
@@ -164,11 +161,11 @@ TEST_CASE("pass-through: a written servo is probed again; one gone faults its jo
   rig.ticks(1);
   rig.bus[15].present = false;
   rig.ticks(6);
-  CHECK((b.joint_fault(5) & jf::kServoTimeout) != 0);
+  CHECK((b.joint_fault(5) & proto::joint_fault::kServoTimeout) != 0);
   CHECK(Host::has_log(rig.host.take(), "probe failed"));
   // Back, and CLEAR_FAULT finds it.
   rig.bus[15].present = true;
-  CHECK(fake::is_ack(rig.send(proto::ClearFault{0x20}), MsgId::kClearFault));
+  CHECK(is_ack(rig.send(proto::ClearFault{0x20}), MsgId::kClearFault));
   CHECK(b.joint_fault(5) == 0);
 }
 
