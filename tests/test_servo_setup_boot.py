@@ -13,17 +13,15 @@ from aharobot.protocol import messages as m
 from aharobot.sim.bus_pty import FACTORY_ID, BusBridge, board_for
 from conftest import need_sil_library
 
-sdk = pytest.importorskip("scservo_sdk")
-# The SDK's reply wait beyond the bytes' wire time (ms). The pty bridge answers from a
-# thread of this process on a shared machine, so it may come later than a real adapter.
-SLOW_BRIDGE_LATENCY_MS = 500
+pytest.importorskip("scservo_sdk")
+from test_servo_tool import tolerant_sdk  # noqa: F401 - a fixture
 
 
+@pytest.mark.usefixtures("tolerant_sdk")
 def test_setup_then_the_arm_board_boots_with_every_joint(monkeypatch, capsys):
     need_sil_library()
     from aharobot.sil.sil_board import HostEnd, SilBoard
 
-    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", SLOW_BRIDGE_LATENCY_MS)
     sim = board_for(board="arm", factory=True)
     assert {sim.bus.table(w)[5] for w in sim.plant.servo_ids} == {FACTORY_ID}  # register 5: ID
     prompts: list[str] = []

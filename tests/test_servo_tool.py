@@ -9,7 +9,15 @@ from aharobot.errors import UsageError
 from aharobot.sim import control_table as ct
 from aharobot.sim.bus_pty import BusBridge, board_for
 
-pytest.importorskip("scservo_sdk")
+sdk = pytest.importorskip("scservo_sdk")
+# The SDK's reply wait beyond the bytes' wire time (ms) in the long set-ups: the pty bridge
+# answers from a thread of this process, on a shared machine later than a real adapter.
+SLOW_BRIDGE_LATENCY_MS = 500
+
+
+@pytest.fixture
+def tolerant_sdk(monkeypatch):
+    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", SLOW_BRIDGE_LATENCY_MS)
 
 
 @pytest.fixture
@@ -56,7 +64,7 @@ def test_read_and_write_by_register_name(bridge, bus):
         servo_tool.register_address("speed_of_light")
 
 
-def test_twelve_factory_fresh_servos_set_up_one_at_a_time():
+def test_twelve_factory_fresh_servos_set_up_one_at_a_time(tolerant_sdk):
     with BusBridge(board_for(board="arm", factory=True)) as bridge:
         bridge.unplug_all()
         boxes = iter(bridge.wiring_ids)  # the user's box of identical servos
