@@ -137,6 +137,22 @@ TEST_CASE("pass-through: writes only to servos of unpowered joints, never torque
   CHECK(rig.send(packet(12, kRead, {62, 1})).empty());
 }
 
+TEST_CASE("pass-through: a write is checked again when it goes out") {
+  Rig rig;
+  app::Board& b = rig.make_unwatched();
+  CHECK(rig.send(packet(8, kWrite, {48, 0x10, 0})).empty());  // elbow is off: accepted
+  rig.send(torque(0x02, true));  // and switched on before the tick
+  REQUIRE(b.joint_torque(1));
+  const size_t writes = rig.bus.count_instr(kWrite);
+  rig.ticks(1);
+  const auto got = rig.host.take();
+  CHECK(error_of(got).code == ErrorCode::kTorqueOn);
+  CHECK(Host::count(got, MsgId::kBusReply) == 0);
+  CHECK(rig.bus.count_instr(kWrite) == writes);  // the tick's own writes are SYNC_WRITEs
+  CHECK(rig.bus[8].u16(48) != 0x0010);
+  CHECK_FALSE(b.pass_through().pending());
+}
+
 TEST_CASE("pass-through: a written servo is probed again; one gone faults its joint") {
   Rig rig;
   app::Board& b = rig.make_unwatched();

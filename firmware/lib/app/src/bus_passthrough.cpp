@@ -50,7 +50,7 @@ BusPassThrough::BusPassThrough(servo::Transport& link, const servo::BusConfig& b
       enabled_(enabled),
       pending_(false),
       waited_ticks_(0),
-      ref_seq_(0),
+      header_{},
       packet_len_(0),
       listen_(false),
       expected_(0),
@@ -145,13 +145,10 @@ void BusPassThrough::on_exchange(const proto::Header& h, const proto::BusExchang
   bool ok = n >= kOverhead ? check_packet(p, n, why) : refuse(why, ErrorCode::kBadLength, kNoByte);
   if (ok && pending_) ok = refuse(why, ErrorCode::kBusy, kNoByte);
   if (ok && static_cast<Instr>(p[kInstr]) == Instr::Write) ok = check_write(p, n, why);
-  if (!ok) {
-    if (why.byte == kNoByte) return host_.error(h, why.code, kFieldPacket);
-    return host_.error(h, why.code, kFieldByte, why.byte);
-  }
+  if (!ok) return refuse_now(h, why);
   memcpy(packet_, p, n);
   packet_len_ = static_cast<uint8_t>(n);
-  ref_seq_ = h.seq;
+  header_ = h;
   waited_ticks_ = 0;
   const Instr instr = static_cast<Instr>(p[kInstr]);
   const bool broadcast = p[kId] == servo::kBroadcastId;
@@ -161,6 +158,11 @@ void BusPassThrough::on_exchange(const proto::Header& h, const proto::BusExchang
   expected_ = broadcast ? uint8_t{0}
                         : static_cast<uint8_t>(kOverhead + (instr == Instr::Read ? p[kParams + 1] : 0));
   pending_ = true;
+}
+
+void BusPassThrough::refuse_now(const proto::Header& h, const Refusal& why) {
+  if (why.byte == kNoByte) return host_.error(h, why.code, kFieldPacket);
+  host_.error(h, why.code, kFieldByte, why.byte);
 }
 
 // ---- in the tick's spare time ---------------------------------------------------------
@@ -173,11 +175,17 @@ uint32_t BusPassThrough::time_left(uint32_t tick_start_us, uint32_t period_us) {
 void BusPassThrough::run(uint32_t tick_start_us, uint32_t period_us) {
   for (uint8_t k = 0; k < kMaxBoardServos && reprobe_due_ != 0; ++k) {
     if ((reprobe_due_ & (1u << k)) == 0) continue;
-    if (time_left(tick_start_us, period_us) < kProbeReserveUs) return;  // next tick
+    if (time_left(tick_start_us, period_us) < kProbeReserveUs) break;  // next tick
     reprobe_due_ = static_cast<uint16_t>(reprobe_due_ & ~(1u << k));
     reprobe(k);
   }
   if (!pending_) return;
+  // A joint may have been switched on, or the e-stop latched, since the request came.
+  Refusal why{ErrorCode::kNone, kNoByte};
+  if (static_cast<Instr>(packet_[kInstr]) == Instr::Write && !check_write(packet_, packet_len_, why)) {
+    pending_ = false;
+    return refuse_now(header_, why);
+  }
   const uint32_t left = time_left(tick_start_us, period_us);
   const uint32_t send_us = packet_len_ * bus_.byte_time_ns / 1000u;
   // Room for the packet and the first reply byte at least; the window takes the rest.
@@ -186,7 +194,7 @@ void BusPassThrough::run(uint32_t tick_start_us, uint32_t period_us) {
     if (++waited_ticks_ < kMaxWaitTicks) return;
     proto::BusReply r;
     memset(&r, 0, sizeof r);
-    r.ref_seq = ref_seq_;
+    r.ref_seq = header_.seq;
     r.result = proto::BusResult::kNoTime;
     pending_ = false;
     return host_.send(r);
@@ -199,7 +207,7 @@ void BusPassThrough::exchange(uint32_t window_us) {
   pending_ = false;
   proto::BusReply r;
   memset(&r, 0, sizeof r);
-  r.ref_seq = ref_seq_;
+  r.ref_seq = header_.seq;
   uint8_t reply[kMaxReply];
   size_t got = 0;
   link_.flush_input();  // late replies of the tick's own traffic

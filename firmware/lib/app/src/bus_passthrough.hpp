@@ -8,6 +8,7 @@
 // a WRITE to a servo whose joint is powered (closed loop or drive) or still has a torque
 // off awaiting read-back (`torque_on`); a broadcast WRITE or an ID change while any joint
 // is powered; an ID change by broadcast, or to an id a present servo of the table has.
+// A WRITE is checked again when it is sent (a joint may have been switched on meanwhile).
 // After a WRITE reached a servo of the table (its id, its new id, or broadcast) the board
 // probes that servo again (ping, model, mode, torque off) before it uses it; one that
 // fails the probe is left out and its joint faults `servo_timeout` (CLEAR_FAULT probes).
@@ -60,6 +61,7 @@ class BusPassThrough {
   };
   bool check_packet(const uint8_t* p, size_t n, Refusal& why) const;
   bool check_write(const uint8_t* p, size_t n, Refusal& why) const;
+  void refuse_now(const proto::Header& h, const Refusal& why);
   bool servo_powered(uint8_t k) const;
   bool any_joint_powered() const;
   void mark_written(const uint8_t* p, size_t n);
@@ -76,7 +78,7 @@ class BusPassThrough {
   bool enabled_;
   bool pending_;
   uint8_t waited_ticks_;
-  uint16_t ref_seq_;
+  proto::Header header_;  // of the pending BUS_EXCHANGE
   uint8_t packet_len_;
   bool listen_;           // a reply is expected (not a broadcast WRITE)
   uint8_t expected_;      // reply bytes of a unicast exchange; 0 = until the line is quiet
