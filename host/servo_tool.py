@@ -312,7 +312,11 @@ def run(args: argparse.Namespace) -> int:
 
         board = Board.open(board_port, baudrate=args.baud, timeout=args.timeout)
         with board, FeetechBus(BoardBusPort(board), args.bus_baud) as bus:
-            return act(bus, args)
+            act(bus, args)
+        if args.servo_action == "setup":
+            # The joints of servos missing at start-up stay faulted until CLEAR_FAULT.
+            print(f"then `aha --port {board_port} clear` lets the board's joints use them")
+        return 0
     port = getattr(args, "port", None) or os.environ.get("AHA_PORT")
     if not port:
         raise ServoToolError(
