@@ -11,7 +11,7 @@ from collections.abc import Iterator
 import pytest
 from aharobot import servo_tool
 from aharobot.board import Board
-from aharobot.errors import EXIT_USAGE, BoardError
+from aharobot.errors import EXIT_BOARD, EXIT_USAGE, BoardError
 from aharobot.protocol import messages as m
 from aharobot.servo_board_port import BoardBusPort
 from aharobot.sim import control_table as ct
@@ -232,3 +232,18 @@ def test_the_cli_reaches_the_bus_through_the_board(served, capsys):
     assert "not both" in capsys.readouterr().err
     assert main(["servo", "--board", served.path, "--bus-baud", "500000", "scan"]) == EXIT_USAGE
     assert "runs at 1000000 baud" in capsys.readouterr().err
+
+
+def test_aha_servo_through_aha_sim(tmp_path):
+    """The two commands as a user runs them: `aha sim` serves the arm, `aha servo --board`
+    scans it and is refused a write while the joint is on."""
+    from test_cli_sim import _serve, aha
+
+    for _, link in _serve(tmp_path):
+        scan = aha("servo", "--board", str(link), "scan")
+        assert scan.returncode == 0, scan.stderr
+        assert scan.stdout.count("model 777") == len(arm_ids())
+        assert aha("enable", "gripper", port=link).returncode == 0
+        refused = aha("servo", "--board", str(link), "write", "15", "return_delay", "0")
+        assert refused.returncode == EXIT_BOARD
+        assert "board refused BUS_EXCHANGE: torque_on" in refused.stderr
