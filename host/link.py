@@ -63,7 +63,7 @@ READ_POLL_S = 0.05  # how long the reader blocks in read(): bounds the delay of 
 IDEMPOTENT = default_schema().idempotent
 
 # Replies that name the request they answer in ref_seq.
-_REPLIES_WITH_REF = frozenset({"ack", "error", "pong"})
+_REPLIES_WITH_REF = frozenset({"ack", "error", "pong", "bus_reply"})
 
 # The board could not read the frame at all: nothing was applied, any command may be resent.
 _CORRUPTION = frozenset({"crc_mismatch", "bad_cobs", "short_frame", "frame_overrun"})
