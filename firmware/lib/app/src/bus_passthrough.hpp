@@ -32,7 +32,7 @@ class BusPassThrough {
   static constexpr size_t kMaxReply = sizeof(proto::BusReply::reply) / sizeof(proto::BusByte);
   // Ticks a pending exchange waits for spare time before it is answered `no_time`.
   static constexpr uint8_t kMaxWaitTicks = 8;
-  // The longest an exchange listens for its reply, from the packet's last byte.
+  // The longest an exchange takes, from sending the packet to the end of its reply.
   static constexpr uint32_t kMaxWindowUs = 6000;
   // Tick time left unused at the end of a tick (the glue's share between ticks).
   static constexpr uint32_t kTickMarginUs = 1000;
