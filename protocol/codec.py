@@ -3,6 +3,11 @@
 The classes are built from the schema at import, so Python never lags behind the
 schema. Decoding runs two passes in the same order as the C++ decoder (structure, then
 values), so both sides report the same error code, field and element for any input.
+
+The field-by-field interpreter here (`decode_reference`, `encode_reference`) is the
+reference. `decode_payload` and `encode_payload` first try the specialised functions of
+`fastcodec` (generated per message on first use) and fall back to it for every input
+those do not take, so results and errors are the reference's.
 """
 
 from __future__ import annotations
@@ -10,11 +15,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import struct
+from collections.abc import Callable
 from enum import IntEnum, IntFlag
 from functools import cache
 from pathlib import Path
 from typing import Any, ClassVar
 
+from . import fastcodec
 from .errors import ProtocolError
 from .schema import (
     FieldSpec,
@@ -89,6 +96,8 @@ class Codec:
         self.messages: dict[str, type[Message]] = {}
         self.by_id: dict[int, type[Message]] = {}
         self._segments: dict[str, tuple[_Run | FieldSpec, ...]] = {}
+        self._decoders: dict[int, Callable[[bytes], Message]] = {}
+        self._encoders: dict[int, Callable[[Message], bytes]] = {}
         for spec in schema.enums.values():
             self.enums[spec.name] = self._make_enum(spec)
         self.ErrorCode: type[IntEnum] = self.enums["error_code"]  # type: ignore[assignment]
@@ -126,7 +135,8 @@ class Codec:
             f.kind, float if f.scalar and f.scalar.is_float else int
         )
 
-    def _default(self, f: FieldSpec) -> Any:
+    def default_of(self, f: FieldSpec) -> Any:
+        """The Python value of an optional field's default (enum members for enums)."""
         if f.kind == "array":
             return []
         if f.kind == "enum":
@@ -142,7 +152,7 @@ class Codec:
                 specs.append((f.name, list, dataclasses.field(default_factory=list)))
             else:
                 specs.append(
-                    (f.name, self._python_type(f), dataclasses.field(default=self._default(f)))
+                    (f.name, self._python_type(f), dataclasses.field(default=self.default_of(f)))
                 )
         cls = dataclasses.make_dataclass(camel_case(name), specs, bases=(base,), slots=True)
         for key, value in attrs.items():
@@ -170,6 +180,21 @@ class Codec:
     # -- decode ---------------------------------------------------------------------------
     def decode_payload(self, msg_id: int, payload: bytes | bytearray | memoryview) -> Message:
         """Decode and validate one payload; raises ProtocolError (bad_length, out_of_range...)."""
+        buf = payload if type(payload) is bytes else bytes(payload)
+        decode = self._decoders.get(msg_id)
+        if decode is None and msg_id in self.by_id:
+            decode = self._decoders[msg_id] = fastcodec.build_decoder(
+                self, self.by_id[msg_id].SPEC
+            )
+        if decode is not None:
+            try:
+                return decode(buf)
+            except (fastcodec.Fallback, IndexError, struct.error):
+                pass  # the reference decides: the exact error, or a default-filled field
+        return self.decode_reference(msg_id, buf)
+
+    def decode_reference(self, msg_id: int, payload: bytes | bytearray | memoryview) -> Message:
+        """`decode_payload` by the field-by-field interpreter (the reference)."""
         cls = self.by_id.get(msg_id)
         if cls is None:
             raise self.error("unknown_message", detail=f"id 0x{msg_id:02x}")
@@ -204,7 +229,7 @@ class Codec:
                 continue
             f = seg
             if pos == end and f.optional:
-                values.append(self._default(f))
+                values.append(self.default_of(f))
             elif f.kind in ("number", "enum", "bool"):
                 value, pos = self._read_scalar(f, buf, pos, spec, base, element)
                 values.append(value)
@@ -379,6 +404,20 @@ class Codec:
     # -- encode ---------------------------------------------------------------------------------
     def encode_payload(self, message: Message, *, validate: bool = True) -> bytes:
         """The payload bytes of `message`; validates first unless told not to (tests only)."""
+        if validate:
+            encode = self._encoders.get(message.ID)
+            if encode is None:
+                encode = self._encoders[message.ID] = fastcodec.build_encoder(
+                    self, message.SPEC
+                )
+            try:
+                return encode(message)
+            except fastcodec.Fallback:
+                pass  # the reference validates (and raises) or encodes what it accepts
+        return self.encode_reference(message, validate=validate)
+
+    def encode_reference(self, message: Message, *, validate: bool = True) -> bytes:
+        """`encode_payload` by the field-by-field interpreter (the reference)."""
         if validate:
             self.validate(message)
         out = bytearray()

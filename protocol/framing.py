@@ -159,6 +159,10 @@ class FrameDecoder:
         self._buffer = bytearray()
         self._overrun = False
         self._min_frame = schema.header_bytes + schema.crc_bytes
+        self._version = schema.version
+        self._accepted = frozenset(
+            msg_id for msg_id, cls in self.codec.by_id.items() if cls.SPEC.accepted_by(receiver)
+        )
 
     @property
     def buffered(self) -> int:
@@ -173,28 +177,33 @@ class FrameDecoder:
     def feed(self, data: bytes | bytearray | memoryview) -> list[Frame | Rejection]:
         """Consume a chunk; return the frames completed in it, in order."""
         events: list[Frame | Rejection] = []
-        data = bytes(data)
+        data = data if type(data) is bytes else bytes(data)
         start = 0
         while True:
             end = data.find(0, start)
-            chunk = data[start:] if end < 0 else data[start:end]
-            if not self._overrun:
-                self._buffer += chunk
-                if len(self._buffer) > self._max_encoded:
-                    self._overrun = True
-                    del self._buffer[16:]  # enough COBS text to recover the header
             if end < 0:
+                self._hold(data[start:])
                 return events
-            event = self._finish()
-            if event is not None:
-                events.append(event)
+            if self._buffer or self._overrun:
+                self._hold(data[start:end])
+                encoded, overrun = bytes(self._buffer), self._overrun
+                self.reset()
+            else:  # the whole frame is in this chunk: no copy through the buffer
+                encoded = data[start:end]
+                overrun = len(encoded) > self._max_encoded
+            if encoded or overrun:  # back-to-back delimiters are allowed (a flush)
+                events.append(self._finish(encoded, overrun))
             start = end + 1
 
-    def _finish(self) -> Frame | Rejection | None:
-        encoded, overrun = bytes(self._buffer), self._overrun
-        self.reset()
-        if not encoded and not overrun:
-            return None  # back-to-back delimiters: allowed, e.g. to flush a receiver
+    def _hold(self, chunk: bytes) -> None:
+        """Keep the COBS text of an unfinished frame, bounded by the frame limit."""
+        if not self._overrun:
+            self._buffer += chunk
+            if len(self._buffer) > self._max_encoded:
+                self._overrun = True
+                del self._buffer[16:]  # enough COBS text to recover the header
+
+    def _finish(self, encoded: bytes, overrun: bool) -> Frame | Rejection:
         if overrun or (
             len(encoded) > self._max_frame + 1 and cobs_decoded_length(encoded) > self._max_frame
         ):
@@ -208,21 +217,22 @@ class FrameDecoder:
         content, (crc,) = body[:-4], CRC.unpack_from(body, len(body) - 4)
         if crc32(content) != crc:
             return self._reject("crc_mismatch", body)
-        version, msg_id, _ = HEADER.unpack_from(content)
+        version, msg_id, seq = HEADER.unpack_from(content)
+        if version == self._version and msg_id in self._accepted:
+            try:
+                message = self.codec.decode_payload(msg_id, content[HEADER.size :])
+            except ProtocolError as exc:
+                return self._reject(
+                    exc.code.name.lower(), content, payload=content[HEADER.size :], error=exc
+                )
+            self.counters.frames_ok += 1
+            return Frame(seq, message)
         payload = content[HEADER.size :]
-        if version != self.codec.schema.version:
+        if version != self._version:
             return self._reject("bad_version", content, payload=payload)
-        cls = self.codec.by_id.get(msg_id)
-        if cls is None:
+        if msg_id not in self.codec.by_id:
             return self._reject("unknown_message", content, payload=payload)
-        if not cls.SPEC.accepted_by(self.receiver):
-            return self._reject("wrong_direction", content, payload=payload)
-        try:
-            message = self.codec.decode_payload(msg_id, payload)
-        except ProtocolError as exc:
-            return self._reject(exc.code.name.lower(), content, payload=payload, error=exc)
-        self.counters.frames_ok += 1
-        return Frame(HEADER.unpack_from(content)[2], message)
+        return self._reject("wrong_direction", content, payload=payload)
 
     def _reject(
         self,
