@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from enum import IntEnum, IntFlag
 from functools import cache
 from pathlib import Path
@@ -86,36 +86,70 @@ def _segments(fields: tuple[FieldSpec, ...]) -> tuple[_Run | FieldSpec, ...]:
     return tuple(out)
 
 
+class Lazy(Mapping[Any, Any]):
+    """A read-only mapping over fixed keys whose values are made on first access."""
+
+    def __init__(self, keys: Iterable[Any], make: Callable[[Any], Any]):
+        self._keys = tuple(keys)
+        self._known = frozenset(self._keys)
+        self._made: dict[Any, Any] = {}
+        self._make = make
+
+    def __getitem__(self, key: Any) -> Any:
+        try:
+            return self._made[key]
+        except KeyError:
+            if key not in self._known:
+                raise
+        value = self._made[key] = self._make(key)
+        return value
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._known
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+
 class Codec:
     """Encoder, decoder and validator for one schema, with its message classes."""
 
     def __init__(self, schema: Schema):
         self.schema = schema
-        self.enums: dict[str, type[IntEnum] | type[IntFlag]] = {}
-        self.records: dict[str, type[Record]] = {}
-        self.messages: dict[str, type[Message]] = {}
-        self.by_id: dict[int, type[Message]] = {}
-        self._segments: dict[str, tuple[_Run | FieldSpec, ...]] = {}
+        # Classes are made on first use: a command that exchanges three messages does not
+        # pay for the other twenty (each dataclass compiles its methods).
+        self.enums: Mapping[str, type[IntEnum] | type[IntFlag]] = Lazy(
+            schema.enums, lambda name: self._make_enum(schema.enums[name])
+        )
+        self.records: Mapping[str, type[Record]] = Lazy(schema.records, self._make_record)
+        self.messages: Mapping[str, type[Message]] = Lazy(schema.messages, self._make_message)
+        self.by_id: Mapping[int, type[Message]] = Lazy(
+            schema.by_id, lambda msg_id: self.messages[schema.by_id[msg_id].name]
+        )
+        self._segments: Mapping[str, tuple[_Run | FieldSpec, ...]] = Lazy(
+            [*(f"m:{n}" for n in schema.messages), *(f"r:{n}" for n in schema.records)],
+            self._make_segments,
+        )
         self._decoders: dict[int, Callable[[bytes], Message]] = {}
         self._encoders: dict[int, Callable[[Message], bytes]] = {}
-        for spec in schema.enums.values():
-            self.enums[spec.name] = self._make_enum(spec)
         self.ErrorCode: type[IntEnum] = self.enums["error_code"]  # type: ignore[assignment]
-        for spec in schema.records.values():
-            self.records[spec.name] = self._make_class(
-                spec.name, spec.fields, Record, {"SPEC": spec}
-            )
-            self._segments["r:" + spec.name] = _segments(spec.fields)
-        for spec in schema.messages.values():
-            cls = self._make_class(
-                spec.name,
-                spec.fields,
-                Message,
-                {"SPEC": spec, "ID": spec.id, "NAME": spec.name, "CODEC": self},
-            )
-            self.messages[spec.name] = cls
-            self.by_id[spec.id] = cls
-            self._segments["m:" + spec.name] = _segments(spec.fields)
+
+    def _make_record(self, name: str) -> type[Record]:
+        spec = self.schema.records[name]
+        return self._make_class(name, spec.fields, Record, {"SPEC": spec})
+
+    def _make_message(self, name: str) -> type[Message]:
+        spec = self.schema.messages[name]
+        attrs = {"SPEC": spec, "ID": spec.id, "NAME": spec.name, "CODEC": self}
+        return self._make_class(name, spec.fields, Message, attrs)
+
+    def _make_segments(self, key: str) -> tuple[_Run | FieldSpec, ...]:
+        kind, name = key.split(":")
+        table = self.schema.messages if kind == "m" else self.schema.records
+        return _segments(table[name].fields)
 
     # -- class construction ------------------------------------------------------------
     @staticmethod
@@ -154,7 +188,12 @@ class Codec:
                 specs.append(
                     (f.name, self._python_type(f), dataclasses.field(default=self.default_of(f)))
                 )
-        cls = dataclasses.make_dataclass(camel_case(name), specs, bases=(base,), slots=True)
+        # A doc of our own: without one, dataclasses derives it from inspect.signature,
+        # which costs more than the rest of the class (start-up of every command).
+        doc = attrs["SPEC"].doc or camel_case(name)
+        cls = dataclasses.make_dataclass(
+            camel_case(name), specs, bases=(base,), namespace={"__doc__": doc}, slots=True
+        )
         for key, value in attrs.items():
             setattr(cls, key, value)
         cls.__module__ = "aharobot.protocol.messages"

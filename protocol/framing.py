@@ -161,7 +161,7 @@ class FrameDecoder:
         self._min_frame = schema.header_bytes + schema.crc_bytes
         self._version = schema.version
         self._accepted = frozenset(
-            msg_id for msg_id, cls in self.codec.by_id.items() if cls.SPEC.accepted_by(receiver)
+            msg_id for msg_id, spec in schema.by_id.items() if spec.accepted_by(receiver)
         )
 
     @property

@@ -6,6 +6,7 @@ valid input is really taken by the generated functions, not by the fallback."""
 from __future__ import annotations
 
 import math
+import struct
 
 import pytest
 from aharobot.protocol import ProtocolError, default_codec, fastcodec
@@ -22,7 +23,8 @@ def _outcome(action) -> tuple:
         result = action()
     except ProtocolError as exc:
         return ("error", int(exc.code), exc.field, exc.index)
-    except (TypeError, ValueError, OverflowError) as exc:
+    except (TypeError, ValueError, OverflowError, struct.error) as exc:
+        # struct.error: the reference lets 0.0 pass as a bool and then cannot pack it
         return ("raised", type(exc).__name__)
     return ("ok", repr(result), result)
 
