@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from aharobot.protocol import Message, Rejection, SchemaMismatchError, check_board, default_codec
 from aharobot.protocol import messages as m
 
-from . import units
+from .defaults import HOME_TIMEOUT_S
 from .errors import (
     BoardError,
     BoardFaultError,
@@ -47,7 +47,7 @@ from .link import (
     LinkEvent,
     QueueSubscription,
 )
-from .units import PRISMATIC, REVOLUTE, format_position, parse_position
+from .units import DEFAULT_TOLERANCE, PRISMATIC, REVOLUTE, format_position, parse_position
 
 ALL = "all"
 ALL_MASK = 0xFF  # "all joints" in SET_TORQUE and CLEAR_FAULT
@@ -56,9 +56,6 @@ TELEMETRY_GAP_S = 1.0  # no telemetry for this long while waiting for it: the bo
 # Latched after a target stream stops; the board still accepts moves with it set.
 NON_BLOCKING_FAULTS = int(m.JointFault.COMMAND_TIMEOUT)
 SENT_TARGETS_KEPT = 256  # joints of recent JOINT_TARGETS frames, to name one in an ERROR
-# "At target" of a move: the firmware's own band of 3 encoder counts (1 mm on a lift).
-DEFAULT_TOLERANCE = {REVOLUTE: f"{units.AT_TARGET_COUNTS}c", PRISMATIC: "1mm"}
-HOME_TIMEOUT_S = 60.0
 LIFT_POLL_S = 0.25  # LIFT_STATUS comes on each change; polled this often meanwhile
 
 JointKey = str | int

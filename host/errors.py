@@ -7,7 +7,9 @@ the CLI prints that line and exits with `exit_code`, never a traceback.
 
 from __future__ import annotations
 
-from aharobot.protocol import SchemaMismatchError, default_codec
+from functools import cache
+
+from aharobot.protocol import SchemaMismatchError
 
 EXIT_OK = 0
 EXIT_BOARD = 1  # the board refused a command or reported a fault
@@ -148,7 +150,7 @@ class BoardError(AhaError):
         self.command = command
         self.field = field
         self.index = index
-        doc = _REASON_DOCS.get(int(code), "")
+        doc = _reason_docs().get(int(code), "")
         target = f"board refused {command.upper()}" if command else "board reported an error"
         where = ""
         if field:
@@ -160,7 +162,7 @@ class TorqueOffError(BoardError):
     """Targets refused because a joint has torque off (ERROR torque_off)."""
 
     def __init__(self, joint: str, command: str | None = None, index: int | None = None):
-        super().__init__(default_codec().ErrorCode.TORQUE_OFF, command, "targets.joint", index)
+        super().__init__(_codec().ErrorCode.TORQUE_OFF, command, "targets.joint", index)
         self.joint = joint
         self.args = (f"{joint}: torque is off (aha enable {joint})",)
 
@@ -184,11 +186,19 @@ class NotSettledError(AhaError):
 
 
 def _reason_name(code: int) -> str:
-    enum_cls = default_codec().ErrorCode
+    enum_cls = _codec().ErrorCode
     try:
         return enum_cls(int(code)).name.lower()
     except ValueError:
         return f"error {int(code)}"
 
 
-_REASON_DOCS = {v.value: v.doc for v in default_codec().schema.enums["error_code"].values}
+def _codec():
+    from aharobot.protocol import default_codec  # the codec only once an error needs it
+
+    return default_codec()
+
+
+@cache
+def _reason_docs() -> dict[int, str]:
+    return {v.value: v.doc for v in _codec().schema.enums["error_code"].values}

@@ -38,6 +38,7 @@ from aharobot.protocol import (
     encode_frame,
 )
 
+from .defaults import DEFAULT_BAUD, DEFAULT_TIMEOUT_S
 from .errors import (
     NO_INDEX,
     BoardError,
@@ -52,8 +53,6 @@ from .errors import (
 
 log = logging.getLogger(__name__)
 
-DEFAULT_BAUD = 921_600  # the boards' USB serial rate (firmware/src/esp32, platformio.ini)
-DEFAULT_TIMEOUT_S = 0.25
 DEFAULT_RETRIES = 2
 READ_POLL_S = 0.05  # how long the reader blocks in read(): bounds the delay of close()
 

@@ -27,7 +27,6 @@ from types import ModuleType
 from typing import Any
 
 from aharobot.sim import control_table as ct
-from aharobot.sim.spec import BoardSpec, arm_board_spec, head_board_spec
 
 from .errors import LinkError, NoAnswerError, UsageError
 
@@ -36,7 +35,9 @@ FACTORY_ID = 1
 BROADCAST_ID = 0xFE
 MAX_ID = 0xFD
 PING = 0x01
-LAYOUTS: dict[str, Callable[[], BoardSpec]] = {"arm": arm_board_spec, "head": head_board_spec}
+# Board layouts by name: the builders in aharobot.sim.spec (imported when one is used, as
+# it reads boards.toml: `aha` starts without it).
+LAYOUTS: dict[str, str] = {"arm": "arm_board_spec", "head": "head_board_spec"}
 # What `setup` writes: PWM mode (the firmware drives open-loop duty), the whole turn,
 # no extra reply delay, the layout's bus rate.
 SETUP_VALUES: dict[str, int] = {
@@ -77,7 +78,9 @@ def layout_slots(layout: str) -> list[tuple[int, str]]:
     """(servo ID, joint) of each servo of a board layout, in bus order."""
     if layout not in LAYOUTS:
         raise ServoToolError(f"unknown layout {layout!r}; known: {', '.join(LAYOUTS)}")
-    spec = LAYOUTS[layout]()
+    from aharobot.sim import spec as board_specs
+
+    spec = getattr(board_specs, LAYOUTS[layout])()
     return [(s.servo_id, joint.name) for joint in spec.joints for s in joint.servos]
 
 

@@ -28,6 +28,8 @@ RAD_PER_COUNT = 2 * math.pi / COUNTS_PER_REV
 
 REVOLUTE = "revolute"
 PRISMATIC = "prismatic"
+# "At target" of a move: the firmware's own band of 3 encoder counts (1 mm on a lift).
+DEFAULT_TOLERANCE = {REVOLUTE: f"{AT_TARGET_COUNTS}c", PRISMATIC: "1mm"}
 
 _QUANTITY = re.compile(
     r"^\s*(?P<number>[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)\s*(?P<unit>[a-zA-Z°]*)\s*$"

@@ -10,32 +10,43 @@
 Wire format, limits and the compatibility rule: protocol/README.md.
 """
 
-from .codec import Codec, Message, Record, default_codec, load_codec
-from .compat import BoardIdentity, check_board, identity_of, read_identity
-from .errors import ProtocolError, SchemaMismatchError
-from .framing import Counters, Frame, FrameDecoder, Rejection, crc32, encode_frame, encode_raw_frame
-from .schema import Schema, default_schema, load_schema
+from importlib import import_module
+from typing import Any
 
-__all__ = [
-    "BoardIdentity",
-    "Codec",
-    "Counters",
-    "Frame",
-    "FrameDecoder",
-    "Message",
-    "ProtocolError",
-    "Record",
-    "Rejection",
-    "Schema",
-    "SchemaMismatchError",
-    "check_board",
-    "crc32",
-    "default_codec",
-    "default_schema",
-    "encode_frame",
-    "encode_raw_frame",
-    "identity_of",
-    "load_codec",
-    "load_schema",
-    "read_identity",
-]
+# Public name -> submodule. Imported on first use (PEP 562), so `from aharobot.protocol
+# import SchemaMismatchError` does not load the codec: the CLI's start-up.
+_SOURCES = {
+    "BoardIdentity": "compat",
+    "Codec": "codec",
+    "Counters": "framing",
+    "Frame": "framing",
+    "FrameDecoder": "framing",
+    "Message": "codec",
+    "ProtocolError": "errors",
+    "Record": "codec",
+    "Rejection": "framing",
+    "Schema": "schema",
+    "SchemaMismatchError": "errors",
+    "check_board": "compat",
+    "crc32": "framing",
+    "default_codec": "codec",
+    "default_schema": "schema",
+    "encode_frame": "framing",
+    "encode_raw_frame": "framing",
+    "identity_of": "compat",
+    "load_codec": "codec",
+    "load_schema": "schema",
+    "read_identity": "compat",
+}
+__all__ = sorted(_SOURCES)
+
+def __getattr__(name: str) -> Any:
+    if name not in _SOURCES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f".{_SOURCES[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_SOURCES})

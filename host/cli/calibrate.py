@@ -12,9 +12,7 @@ import sys
 from pathlib import Path
 
 from aharobot.bench.catalogue import SQUARE_KP
-from aharobot.sil.serve import servo_ids
 
-from ..calibration.limits import STEPS, Limits
 from ..errors import EXIT_OK, UsageError
 from .bench import KP_COUNTS, board_options, board_port, sim_plant_options
 from .common import EPILOG, Commands, write_text
@@ -26,6 +24,7 @@ MAX_PWM = count(1, 1000)  # servo PWM units; the protocol's drive limit, then u_
 
 def open_session(a: argparse.Namespace):
     from aharobot.bench.session import Session, SimSetup
+    from aharobot.sil.serve import servo_ids
 
     if a.sim:
         setup = SimSetup(
@@ -50,6 +49,7 @@ def _confirm(a: argparse.Namespace, what: str) -> None:
 
 def cmd_calibrate(a: argparse.Namespace) -> int:
     """Torque is off at the end, also on an error or Ctrl-C (run_calibration's finally)."""
+    from ..calibration.limits import Limits
     from ..calibration.report import result_toml
     from ..calibration.run import run_calibration
 
@@ -83,10 +83,18 @@ def cmd_calibrate(a: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+SUMMARY = "measure a joint's signs, offsets, backlash, u_s and u_b (`aha calibrate --help`)"
+
+
 def register(commands: Commands) -> None:
+    if not commands.builds("calibrate"):  # listed only: its options need the calibration
+        commands.tree.add_parser("calibrate", help=SUMMARY)
+        return
+    from ..calibration.limits import STEPS, Limits
+
     p = commands.tree.add_parser(
         "calibrate",
-        help="measure a joint's signs, offsets, backlash, u_s and u_b (`aha calibrate --help`)",
+        help=SUMMARY,
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Measure a joint's mount signs, encoder offsets, backlash per motor,\n"
         "stiction threshold u_s and counter-drive bias u_b with bounded, time-limited PWM.\n"

@@ -11,8 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..defaults import DEFAULT_BAUD, DEFAULT_TIMEOUT_S
 from ..errors import EXIT_CODE_TABLE, UsageError
-from ..link import DEFAULT_BAUD, DEFAULT_TIMEOUT_S
 from ..units import NEGATIVE_QUANTITY
 from . import options
 
@@ -85,13 +85,66 @@ def link_options() -> argparse.ArgumentParser:
     return common
 
 
+class _Unbuilt:
+    """Stands for the sub-parser of a command that is not being run: it takes the calls of
+    a module's `register` (add_argument, groups, nested sub-parsers) and keeps nothing."""
+
+    def __getattr__(self, _: str) -> Callable[..., _Unbuilt]:
+        return self._ignore
+
+    def _ignore(self, *_: object, **__: object) -> _Unbuilt:
+        return self
+
+
+class _CommandTree:
+    """The sub-parsers action, building a command's full parser only when it is `wanted`
+    (None: none, e.g. for `aha --help`); every command is still listed, with its summary."""
+
+    def __init__(self, action: argparse._SubParsersAction, wanted: str | object | None):
+        self._action = action
+        self._wanted = wanted
+
+    def builds(self, name: str) -> bool:
+        return self._wanted is ALL_COMMANDS or self._wanted == name
+
+    def add_parser(self, name: str, **kwargs: object) -> argparse.ArgumentParser:
+        if self.builds(name):
+            return self._action.add_parser(name, **kwargs)
+        self._action.add_parser(name, help=kwargs.get("help"), add_help=False)
+        return _Unbuilt()  # type: ignore[return-value]
+
+
+ALL_COMMANDS = object()  # build every command's parser (the default of build_parser)
+
+
+def command_in(argv: list[str]) -> str | None:
+    """The command word of an `aha` command line (after the global options), if any."""
+    words = iter(argv)
+    for word in words:
+        if word in ("-p", "--port"):
+            next(words, None)
+        elif not word.startswith("-"):
+            return word
+    return None
+
+
 class Commands:
     """The `aha` sub-command tree: each command module's `register(commands)` adds its
-    sub-parsers with `add`, beside the handlers they run."""
+    sub-parsers with `add`, beside the handlers they run. Only the parser of the command
+    being run is built (`wanted`); the others are listed by name and summary, so a
+    command starts without building some thirty parsers."""
 
-    def __init__(self, parser: argparse.ArgumentParser) -> None:
-        self.tree = parser.add_subparsers(dest="command", metavar="COMMAND")
+    def __init__(
+        self, parser: argparse.ArgumentParser, wanted: str | object | None = ALL_COMMANDS
+    ) -> None:
+        self.tree = _CommandTree(
+            parser.add_subparsers(dest="command", metavar="COMMAND"), wanted
+        )
         self.link = link_options()
+
+    def builds(self, name: str) -> bool:
+        """Whether command `name`'s parser is built (its module may skip costly set-up)."""
+        return self.tree.builds(name)
 
     def add(
         self,

@@ -9,8 +9,8 @@ import sys
 import time
 from collections.abc import Callable
 
+from ..defaults import DEFAULT_BAUD
 from ..errors import EXIT_OK
-from ..link import DEFAULT_BAUD
 from . import options
 from .common import Commands, open_board
 

@@ -13,15 +13,17 @@ from aharobot import __version__
 from aharobot.protocol import SchemaMismatchError
 
 from .. import servo_tool
+from ..defaults import DEFAULT_BAUD, DEFAULT_TIMEOUT_S
 from ..errors import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, EXIT_SCHEMA, EXIT_USAGE, AhaError
-from ..link import DEFAULT_BAUD, DEFAULT_TIMEOUT_S
 from . import bench, calibrate, config, info, motion, record, sim
-from .common import EPILOG, Commands, Handler, Parser
+from .common import ALL_COMMANDS, EPILOG, Commands, Handler, Parser, command_in
 
 COMMAND_MODULES = (info, motion, config, record, sim, bench, calibrate, servo_tool)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | object | None = ALL_COMMANDS) -> argparse.ArgumentParser:
+    """The `aha` parser; with `command` (a name, or None) only that command's sub-parser is
+    built in full, the others are listed (what `main` does: start-up time)."""
     parser = Parser(
         prog="aha",
         description="Control AhaRobot boards (real or simulated) from a terminal.\n\n"
@@ -32,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"aha {__version__}")
     parser.set_defaults(port=None, baud=DEFAULT_BAUD, timeout=DEFAULT_TIMEOUT_S)
     parser.add_argument("-p", "--port", help="serial port or pyserial URL (default: $AHA_PORT)")
-    commands = Commands(parser)
+    commands = Commands(parser, command)
     for module in COMMAND_MODULES:
         module.register(commands)
     return parser
@@ -41,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        parser = build_parser()
+        parser = build_parser(command_in(argv))
         args = parser.parse_args(argv)
         handler: Handler | None = getattr(args, "handler", None)
         if handler is None:

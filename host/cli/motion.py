@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import argparse
 
-from ..board import DEFAULT_TOLERANCE, HOME_TIMEOUT_S
+from ..defaults import HOME_TIMEOUT_S
 from ..errors import EXIT_NOT_SETTLED, EXIT_OK
-from ..units import PRISMATIC, REVOLUTE, format_position, parse_position
+from ..units import DEFAULT_TOLERANCE, PRISMATIC, REVOLUTE, format_position, parse_position
 from . import options
 from .common import Commands, joints_arg, open_board, progress_writer
 

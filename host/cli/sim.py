@@ -41,13 +41,19 @@ def cmd_demo(_: argparse.Namespace) -> int:
     return demo.main()
 
 
-def register(commands: Commands) -> None:
+SIM_SUMMARY = "serve simulated boards behind pseudo-terminals"
+
+
+def _register_sim(commands: Commands) -> None:
+    if not commands.builds("sim"):  # listed only: skip building the server's parser
+        commands.tree.add_parser("sim", help=SIM_SUMMARY)
+        return
     from aharobot.sil import serve  # argparse and the standard library only
 
     server = serve.build_parser()
     sim = commands.tree.add_parser(
         "sim",
-        help="serve simulated boards behind pseudo-terminals",
+        help=SIM_SUMMARY,
         description=textwrap.fill(server.description or "", 88),
         epilog=f"{server.epilog}\n\n{EPILOG}",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -57,6 +63,10 @@ def register(commands: Commands) -> None:
     sim.set_defaults(handler=cmd_sim)
     for action in sim._actions:
         action.type = SERVER_TYPES.get(action.dest, action.type)
+
+
+def register(commands: Commands) -> None:
+    _register_sim(commands)
     demo = commands.tree.add_parser(
         "demo",
         help="closed-loop simulation of a dual-motor joint (step, stair, square wave)",
