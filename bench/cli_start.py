@@ -6,7 +6,8 @@
 on simulated servos) behind a pseudo-terminal, started here with `--speed` (simulated
 seconds per wall second; the board answers at its next tick, 15 ms / speed). Each run
 starts every command once, in turn, as a new process (so a machine's load changes all
-alike), timed around `subprocess.run` after one warm-up start of each. Printed per
+alike), timed around `subprocess.run` after one warm-up start of each, with byte-code
+caching on as in an installed package (PYTHONDONTWRITEBYTECODE is dropped). Printed per
 command: the median wall time with the lowest and highest of the same runs, and its
 ratio to `python -c pass` (medians). Figures against the simulated board say so. A
 benchmark, not a test.
@@ -56,9 +57,16 @@ def start_board(aha: Path, link: Path, speed: float) -> subprocess.Popen[str]:
     raise SystemExit(f"cli_start: `aha sim` did not start: {line.strip()}")
 
 
+# As installed: Python keeps byte code (and the schema's cache) after the first start, even
+# where this environment turns that off.
+TIMED_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def time_here(argv: list[str]) -> float:
     start = time.perf_counter()
-    done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    done = subprocess.run(
+        argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=TIMED_ENV
+    )
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"cli_start: {' '.join(argv)} failed: {done.stderr.strip()}")

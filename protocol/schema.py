@@ -6,11 +6,11 @@ so both sides are driven by one reading of one file.
 
 from __future__ import annotations
 
-import hashlib
-import json
+import contextlib
+import os
 import re
 import struct
-import tomllib
+import sys
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -313,6 +313,9 @@ def schema_hash(document: dict[str, Any]) -> int:
     comments and line endings, and sensitive to every name, number and doc string of the
     wire format (`wire_document`: [conventions] and `idempotent` marks are left out).
     """
+    import hashlib
+    import json
+
     canonical = json.dumps(
         wire_document(document), sort_keys=True, separators=(",", ":"), ensure_ascii=True
     )
@@ -654,6 +657,8 @@ def parse_schema(document: dict[str, Any], path: Path | None = None) -> Schema:
 
 def load_schema(path: Path | str | None = None) -> Schema:
     """Read and check a schema file (the package's own schema.toml by default)."""
+    import tomllib
+
     path = Path(path) if path is not None else SCHEMA_PATH
     with path.open("rb") as fh:
         document = tomllib.load(fh)
@@ -662,7 +667,37 @@ def load_schema(path: Path | str | None = None) -> Schema:
 
 @cache
 def default_schema() -> Schema:
-    return load_schema()
+    cache_name = f"schema.{sys.implementation.cache_tag}.pickle"
+    cache_file = Path(__file__).with_name("__pycache__") / cache_name
+    return cached_schema(SCHEMA_PATH, cache_file)
+
+
+def _sources_key(path: Path) -> tuple[tuple[int, int], ...]:
+    """What a cached reading of `path` depends on: the file and this module (time, size)."""
+    stats = (path.stat(), Path(__file__).stat())
+    return tuple((st.st_mtime_ns, st.st_size) for st in stats)
+
+
+def cached_schema(path: Path, cache_file: Path) -> Schema:
+    """load_schema(path) through a pickled copy in `cache_file`, used while `path` and this
+    module are unchanged, as Python uses its .pyc files (and written, like them, unless
+    sys.dont_write_bytecode). Parsing the TOML costs more than the rest of `aha --help`."""
+    import pickle
+
+    key = _sources_key(path)
+    with contextlib.suppress(OSError, pickle.UnpicklingError, EOFError, ValueError, TypeError):
+        with cache_file.open("rb") as fh:
+            stored_key, schema = pickle.load(fh)
+        if stored_key == key and isinstance(schema, Schema):
+            return schema
+    schema = load_schema(path)
+    if not sys.dont_write_bytecode:
+        with contextlib.suppress(OSError):
+            cache_file.parent.mkdir(exist_ok=True)
+            partial = cache_file.with_name(f"{cache_file.name}.{os.getpid()}")
+            partial.write_bytes(pickle.dumps((key, schema), pickle.HIGHEST_PROTOCOL))
+            os.replace(partial, cache_file)
+    return schema
 
 
 camel_case = _camel
