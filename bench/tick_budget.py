@@ -14,8 +14,10 @@ reply bytes at 1 Mbps, each reply's latency, waited-out timeouts), so
 
 The highest rate the bus model allows is 1 / (largest bus time per tick); it is then
 checked by running the SIL at that period (no overrun expected) and 5 % below it
-(every tick overruns). Also reported: the SIL real-time factor (simulated seconds per
-wall second, median of several runs) and the wall time per tick on this machine.
+(every tick overruns). Also reported, from the same runs: the SIL real-time factor
+(simulated seconds per wall second) and the wall time per tick on this machine, each as
+the median with the lowest and highest run; the simulated figures are those of the
+first run, and whether every run gave the same.
 
 Run: python -m aharobot.bench.tick_budget [--seconds 10] [--runs 3] [--json]
 """
@@ -25,11 +27,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import statistics
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
+from aharobot.bench.timing import Runs
 from aharobot.protocol import messages as m
 from aharobot.sil.sil_board import HostEnd, SilBoard, joint_targets
 
@@ -54,9 +56,11 @@ class Budget:
     ticks_at_min_period: int
     overruns_below_min_period: int
     ticks_below_min_period: int
+    simulated_same_in_every_run: bool  # the SIL's figures are deterministic
     rtf_median: float
     rtf_runs: list[float]
-    wall_us_per_tick: float
+    wall_us_per_tick_median: float
+    wall_us_per_tick_runs: list[float]
 
 
 def _drive(board: SilBoard, seconds: float) -> float:
@@ -82,14 +86,15 @@ def _drive(board: SilBoard, seconds: float) -> float:
 
 
 def measure(seconds: float = 10.0, runs: int = 3) -> Budget:
-    with SilBoard.arm() as board:
-        wall = _drive(board, seconds)
-        s = board.stats()
-        ticks = s.ticks
-    rtfs = [seconds / wall]
-    for _ in range(runs - 1):
-        with SilBoard.arm() as again:
-            rtfs.append(seconds / _drive(again, seconds))
+    walls, stats = [], []
+    for _ in range(runs):
+        with SilBoard.arm() as board:
+            walls.append(_drive(board, seconds))
+            stats.append(board.stats())
+    s = stats[0]
+    ticks = s.ticks
+    rtf = Runs.of([seconds / wall for wall in walls])
+    wall_per_tick = Runs.of([wall / st.ticks * 1e6 for wall, st in zip(walls, stats, strict=True)])
 
     min_period = int(math.ceil(s.max_bus_us / 10.0) * 10)  # whole 10 us, the bus time rounded up
     with SilBoard.arm(tick_period_us=min_period) as fast:
@@ -116,9 +121,11 @@ def measure(seconds: float = 10.0, runs: int = 3) -> Budget:
         ticks_at_min_period=at_min.ticks,
         overruns_below_min_period=below_min.overruns,
         ticks_below_min_period=below_min.ticks,
-        rtf_median=statistics.median(rtfs),
-        rtf_runs=rtfs,
-        wall_us_per_tick=wall / ticks * 1e6,
+        simulated_same_in_every_run=all(st == s for st in stats),
+        rtf_median=rtf.median,
+        rtf_runs=list(rtf.values),
+        wall_us_per_tick_median=wall_per_tick.median,
+        wall_us_per_tick_runs=list(wall_per_tick.values),
     )
 
 
@@ -151,11 +158,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{b.ticks_below_min_period}"
     )
     print("  (bus time only: the SIL charges no time for the firmware's computation)")
-    runs = ", ".join(f"{r:.0f}x" for r in b.rtf_runs)
-    print(
-        f"SIL real-time factor: median {b.rtf_median:.0f}x ({runs}); "
-        f"{b.wall_us_per_tick:.1f} us wall time per 15 ms tick on this machine."
-    )
+    same = "the same in every run" if b.simulated_same_in_every_run else "DIFFERED between runs"
+    print(f"  (simulated figures of run 1 of {len(b.rtf_runs)}; {same})")
+    rtf, wall = Runs.of(b.rtf_runs), Runs.of(b.wall_us_per_tick_runs)
+    print(f"SIL real-time factor, same runs: {rtf.text('.0f', 'x')}")
+    print(f"  wall time per 15 ms tick on this machine: {wall.text('.1f', ' us')}")
     return 0
 
 
