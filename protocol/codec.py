@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import struct
+import threading
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from enum import IntEnum, IntFlag
 from functools import cache
@@ -87,13 +88,15 @@ def _segments(fields: tuple[FieldSpec, ...]) -> tuple[_Run | FieldSpec, ...]:
 
 
 class Lazy(Mapping[Any, Any]):
-    """A read-only mapping over fixed keys whose values are made on first access."""
+    """A read-only mapping over fixed keys whose values are made on first access, once: a
+    link's reader thread and the caller's thread must see the same class."""
 
     def __init__(self, keys: Iterable[Any], make: Callable[[Any], Any]):
         self._keys = tuple(keys)
         self._known = frozenset(self._keys)
         self._made: dict[Any, Any] = {}
         self._make = make
+        self._lock = threading.RLock()
 
     def __getitem__(self, key: Any) -> Any:
         try:
@@ -101,8 +104,10 @@ class Lazy(Mapping[Any, Any]):
         except KeyError:
             if key not in self._known:
                 raise
-        value = self._made[key] = self._make(key)
-        return value
+        with self._lock:
+            if key not in self._made:
+                self._made[key] = self._make(key)
+            return self._made[key]
 
     def __contains__(self, key: object) -> bool:
         return key in self._known

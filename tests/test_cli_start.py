@@ -94,6 +94,7 @@ def test_nested_commands_are_built_with_their_command() -> None:
         (["-p", "/dev/ttyUSB0", "estop"], "estop"),
         (["--port", "move", "move", "elbow", "5"], "move"),  # a port named like a command
         (["--port=/dev/x", "--version"], None),
+        (["--po", "/dev/x", "info"], "info"),  # argparse takes abbreviated options
         (["jog", "--help"], "jog"),
     ],
 )

@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 
 import pytest
-from aharobot.protocol import ProtocolError, default_codec, fastcodec
+from aharobot.protocol import Codec, ProtocolError, default_codec, fastcodec
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_protocol_hypothesis import CI, MESSAGE_NAMES, _mutated_payloads, any_message, messages
@@ -103,3 +104,23 @@ def test_messages_holding_odd_values_encode_like_the_reference(message, data):
     fast = _outcome(lambda: CODEC.encode_payload(message))
     reference = _outcome(lambda: CODEC.encode_reference(message))
     assert fast == reference
+
+
+def test_classes_are_made_on_first_use_and_once_across_threads():
+    codec = Codec(CODEC.schema)
+    ping = codec.messages["ping"](token=7)
+    assert codec.decode_payload(ping.ID, codec.encode_payload(ping)) == ping
+    assert set(codec.messages._made) == {"ping"}  # type: ignore[attr-defined]
+    barrier = threading.Barrier(8)
+    seen: list[type] = []
+
+    def first_use() -> None:
+        barrier.wait()
+        seen.append(codec.messages["telemetry"])
+
+    threads = [threading.Thread(target=first_use) for _ in range(8)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert len(set(seen)) == 1 and seen[0] is codec.by_id[seen[0].ID]

@@ -121,7 +121,7 @@ def command_in(argv: list[str]) -> str | None:
     """The command word of an `aha` command line (after the global options), if any."""
     words = iter(argv)
     for word in words:
-        if word in ("-p", "--port"):
+        if word == "-p" or (len(word) > 2 and "--port".startswith(word)):  # argparse: --po
             next(words, None)
         elif not word.startswith("-"):
             return word
