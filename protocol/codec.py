@@ -36,6 +36,7 @@ from .schema import (
 )
 
 _PRINTABLE = frozenset(range(0x20, 0x7F))
+GENERATE_AFTER_USES = 3  # uses of a message by the reference before its functions are made
 
 
 class Record:
@@ -140,6 +141,7 @@ class Codec:
         )
         self._decoders: dict[int, Callable[[bytes], Message]] = {}
         self._encoders: dict[int, Callable[[Message], bytes]] = {}
+        self._uses: dict[tuple[str, int], int] = {}
         self.ErrorCode: type[IntEnum] = self.enums["error_code"]  # type: ignore[assignment]
 
     def _make_record(self, name: str) -> type[Record]:
@@ -226,7 +228,7 @@ class Codec:
         """Decode and validate one payload; raises ProtocolError (bad_length, out_of_range...)."""
         buf = payload if type(payload) is bytes else bytes(payload)
         decode = self._decoders.get(msg_id)
-        if decode is None and msg_id in self.by_id:
+        if decode is None and msg_id in self.by_id and self._used("decode", msg_id):
             decode = self._decoders[msg_id] = fastcodec.build_decoder(
                 self, self.by_id[msg_id].SPEC
             )
@@ -448,17 +450,22 @@ class Codec:
     # -- encode ---------------------------------------------------------------------------------
     def encode_payload(self, message: Message, *, validate: bool = True) -> bytes:
         """The payload bytes of `message`; validates first unless told not to (tests only)."""
-        if validate:
-            encode = self._encoders.get(message.ID)
-            if encode is None:
-                encode = self._encoders[message.ID] = fastcodec.build_encoder(
-                    self, message.SPEC
-                )
+        encode = self._encoders.get(message.ID)
+        if encode is None and validate and self._used("encode", message.ID):
+            encode = self._encoders[message.ID] = fastcodec.build_encoder(self, message.SPEC)
+        if encode is not None and validate:
             try:
                 return encode(message)
             except fastcodec.Fallback:
                 pass  # the reference validates (and raises) or encodes what it accepts
         return self.encode_reference(message, validate=validate)
+
+    def _used(self, what: str, msg_id: int) -> bool:
+        """Count a use of the reference for `msg_id`; True once it is time to generate the
+        specialised function (a message used once or twice, as by `aha estop`, costs less
+        interpreted than compiled)."""
+        uses = self._uses[what, msg_id] = self._uses.get((what, msg_id), 0) + 1
+        return uses >= GENERATE_AFTER_USES
 
     def encode_reference(self, message: Message, *, validate: bool = True) -> bytes:
         """`encode_payload` by the field-by-field interpreter (the reference)."""

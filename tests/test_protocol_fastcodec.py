@@ -11,6 +11,7 @@ import threading
 
 import pytest
 from aharobot.protocol import Codec, ProtocolError, default_codec, fastcodec
+from aharobot.protocol.codec import GENERATE_AFTER_USES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_protocol_hypothesis import CI, MESSAGE_NAMES, _mutated_payloads, any_message, messages
@@ -124,3 +125,16 @@ def test_classes_are_made_on_first_use_and_once_across_threads():
     for thread in threads:
         thread.join()
     assert len(set(seen)) == 1 and seen[0] is codec.by_id[seen[0].ID]
+
+
+def test_the_functions_of_a_message_are_generated_after_a_few_uses():
+    codec = Codec(CODEC.schema)
+    ping = codec.messages["ping"](token=7)
+    payload = codec.encode_reference(ping)
+    for _ in range(GENERATE_AFTER_USES - 1):  # a one-shot command: interpreted
+        assert codec.encode_payload(ping) == payload
+        assert codec.decode_payload(ping.ID, payload) == ping
+    assert not codec._decoders and not codec._encoders
+    assert codec.encode_payload(ping) == payload
+    assert codec.decode_payload(ping.ID, payload) == ping
+    assert set(codec._decoders) == set(codec._encoders) == {ping.ID}
