@@ -3,6 +3,11 @@
 The classes are built from the schema at import, so Python never lags behind the
 schema. Decoding runs two passes in the same order as the C++ decoder (structure, then
 values), so both sides report the same error code, field and element for any input.
+
+The field-by-field interpreter here (`decode_reference`, `encode_reference`) is the
+reference. `decode_payload` and `encode_payload` first try the specialised functions of
+`fastcodec` (generated per message on first use) and fall back to it for every input
+those do not take, so results and errors are the reference's.
 """
 
 from __future__ import annotations
@@ -10,11 +15,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import struct
+import threading
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from enum import IntEnum, IntFlag
 from functools import cache
 from pathlib import Path
 from typing import Any, ClassVar
 
+from . import fastcodec
 from .errors import ProtocolError
 from .schema import (
     FieldSpec,
@@ -28,6 +36,7 @@ from .schema import (
 )
 
 _PRINTABLE = frozenset(range(0x20, 0x7F))
+GENERATE_AFTER_USES = 3  # uses of a message by the reference before its functions are made
 
 
 class Record:
@@ -79,34 +88,75 @@ def _segments(fields: tuple[FieldSpec, ...]) -> tuple[_Run | FieldSpec, ...]:
     return tuple(out)
 
 
+class Lazy(Mapping[Any, Any]):
+    """A read-only mapping over fixed keys whose values are made on first access, once: a
+    link's reader thread and the caller's thread must see the same class."""
+
+    def __init__(self, keys: Iterable[Any], make: Callable[[Any], Any]):
+        self._keys = tuple(keys)
+        self._known = frozenset(self._keys)
+        self._made: dict[Any, Any] = {}
+        self._make = make
+        self._lock = threading.RLock()
+
+    def __getitem__(self, key: Any) -> Any:
+        try:
+            return self._made[key]
+        except KeyError:
+            if key not in self._known:
+                raise
+        with self._lock:
+            if key not in self._made:
+                self._made[key] = self._make(key)
+            return self._made[key]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._known
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+
 class Codec:
     """Encoder, decoder and validator for one schema, with its message classes."""
 
     def __init__(self, schema: Schema):
         self.schema = schema
-        self.enums: dict[str, type[IntEnum] | type[IntFlag]] = {}
-        self.records: dict[str, type[Record]] = {}
-        self.messages: dict[str, type[Message]] = {}
-        self.by_id: dict[int, type[Message]] = {}
-        self._segments: dict[str, tuple[_Run | FieldSpec, ...]] = {}
-        for spec in schema.enums.values():
-            self.enums[spec.name] = self._make_enum(spec)
+        # Classes are made on first use: a command that exchanges three messages does not
+        # pay for the other twenty (each dataclass compiles its methods).
+        self.enums: Mapping[str, type[IntEnum] | type[IntFlag]] = Lazy(
+            schema.enums, lambda name: self._make_enum(schema.enums[name])
+        )
+        self.records: Mapping[str, type[Record]] = Lazy(schema.records, self._make_record)
+        self.messages: Mapping[str, type[Message]] = Lazy(schema.messages, self._make_message)
+        self.by_id: Mapping[int, type[Message]] = Lazy(
+            schema.by_id, lambda msg_id: self.messages[schema.by_id[msg_id].name]
+        )
+        self._segments: Mapping[str, tuple[_Run | FieldSpec, ...]] = Lazy(
+            [*(f"m:{n}" for n in schema.messages), *(f"r:{n}" for n in schema.records)],
+            self._make_segments,
+        )
+        self._decoders: dict[int, Callable[[bytes], Message]] = {}
+        self._encoders: dict[int, Callable[[Message], bytes]] = {}
+        self._uses: dict[tuple[str, int], int] = {}
         self.ErrorCode: type[IntEnum] = self.enums["error_code"]  # type: ignore[assignment]
-        for spec in schema.records.values():
-            self.records[spec.name] = self._make_class(
-                spec.name, spec.fields, Record, {"SPEC": spec}
-            )
-            self._segments["r:" + spec.name] = _segments(spec.fields)
-        for spec in schema.messages.values():
-            cls = self._make_class(
-                spec.name,
-                spec.fields,
-                Message,
-                {"SPEC": spec, "ID": spec.id, "NAME": spec.name, "CODEC": self},
-            )
-            self.messages[spec.name] = cls
-            self.by_id[spec.id] = cls
-            self._segments["m:" + spec.name] = _segments(spec.fields)
+
+    def _make_record(self, name: str) -> type[Record]:
+        spec = self.schema.records[name]
+        return self._make_class(name, spec.fields, Record, {"SPEC": spec})
+
+    def _make_message(self, name: str) -> type[Message]:
+        spec = self.schema.messages[name]
+        attrs = {"SPEC": spec, "ID": spec.id, "NAME": spec.name, "CODEC": self}
+        return self._make_class(name, spec.fields, Message, attrs)
+
+    def _make_segments(self, key: str) -> tuple[_Run | FieldSpec, ...]:
+        kind, name = key.split(":")
+        table = self.schema.messages if kind == "m" else self.schema.records
+        return _segments(table[name].fields)
 
     # -- class construction ------------------------------------------------------------
     @staticmethod
@@ -126,7 +176,8 @@ class Codec:
             f.kind, float if f.scalar and f.scalar.is_float else int
         )
 
-    def _default(self, f: FieldSpec) -> Any:
+    def default_of(self, f: FieldSpec) -> Any:
+        """The Python value of an optional field's default (enum members for enums)."""
         if f.kind == "array":
             return []
         if f.kind == "enum":
@@ -142,9 +193,14 @@ class Codec:
                 specs.append((f.name, list, dataclasses.field(default_factory=list)))
             else:
                 specs.append(
-                    (f.name, self._python_type(f), dataclasses.field(default=self._default(f)))
+                    (f.name, self._python_type(f), dataclasses.field(default=self.default_of(f)))
                 )
-        cls = dataclasses.make_dataclass(camel_case(name), specs, bases=(base,), slots=True)
+        # A doc of our own: without one, dataclasses derives it from inspect.signature,
+        # which costs more than the rest of the class (start-up of every command).
+        doc = attrs["SPEC"].doc or camel_case(name)
+        cls = dataclasses.make_dataclass(
+            camel_case(name), specs, bases=(base,), namespace={"__doc__": doc}, slots=True
+        )
         for key, value in attrs.items():
             setattr(cls, key, value)
         cls.__module__ = "aharobot.protocol.messages"
@@ -170,6 +226,21 @@ class Codec:
     # -- decode ---------------------------------------------------------------------------
     def decode_payload(self, msg_id: int, payload: bytes | bytearray | memoryview) -> Message:
         """Decode and validate one payload; raises ProtocolError (bad_length, out_of_range...)."""
+        buf = payload if type(payload) is bytes else bytes(payload)
+        decode = self._decoders.get(msg_id)
+        if decode is None and msg_id in self.by_id and self._used("decode", msg_id):
+            decode = self._decoders[msg_id] = fastcodec.build_decoder(
+                self, self.by_id[msg_id].SPEC
+            )
+        if decode is not None:
+            try:
+                return decode(buf)
+            except (fastcodec.Fallback, IndexError, struct.error):
+                pass  # the reference decides: the exact error, or a default-filled field
+        return self.decode_reference(msg_id, buf)
+
+    def decode_reference(self, msg_id: int, payload: bytes | bytearray | memoryview) -> Message:
+        """`decode_payload` by the field-by-field interpreter (the reference)."""
         cls = self.by_id.get(msg_id)
         if cls is None:
             raise self.error("unknown_message", detail=f"id 0x{msg_id:02x}")
@@ -204,7 +275,7 @@ class Codec:
                 continue
             f = seg
             if pos == end and f.optional:
-                values.append(self._default(f))
+                values.append(self.default_of(f))
             elif f.kind in ("number", "enum", "bool"):
                 value, pos = self._read_scalar(f, buf, pos, spec, base, element)
                 values.append(value)
@@ -379,6 +450,25 @@ class Codec:
     # -- encode ---------------------------------------------------------------------------------
     def encode_payload(self, message: Message, *, validate: bool = True) -> bytes:
         """The payload bytes of `message`; validates first unless told not to (tests only)."""
+        encode = self._encoders.get(message.ID)
+        if encode is None and validate and self._used("encode", message.ID):
+            encode = self._encoders[message.ID] = fastcodec.build_encoder(self, message.SPEC)
+        if encode is not None and validate:
+            try:
+                return encode(message)
+            except fastcodec.Fallback:
+                pass  # the reference validates (and raises) or encodes what it accepts
+        return self.encode_reference(message, validate=validate)
+
+    def _used(self, what: str, msg_id: int) -> bool:
+        """Count a use of the reference for `msg_id`; True once it is time to generate the
+        specialised function (a message used once or twice, as by `aha estop`, costs less
+        interpreted than compiled)."""
+        uses = self._uses[what, msg_id] = self._uses.get((what, msg_id), 0) + 1
+        return uses >= GENERATE_AFTER_USES
+
+    def encode_reference(self, message: Message, *, validate: bool = True) -> bytes:
+        """`encode_payload` by the field-by-field interpreter (the reference)."""
         if validate:
             self.validate(message)
         out = bytearray()
