@@ -94,7 +94,9 @@ class BoardPlant:
         self._configure_joints()
         self.time_s = 0.0
         self.step_count = 0
-        self.sensor_version = 0  # changes whenever what the sensors would read may have changed
+        # Changes whenever what the sensors would read may have changed; an array so that a
+        # compiled harness can see it (`sensor_version` is its value).
+        self.sensor_version_array = np.zeros(1, dtype=np.int64)
         self.servo_state = np.zeros((n, dyn.N_SERVO_STATE))
         self.consts = _constants(params)
         self.servo_state[:, dyn.S_TEMPERATURE] = params.thermal.ambient_C
@@ -160,6 +162,10 @@ class BoardPlant:
                 if joint.link_damping_Nm_s_per_rad is not None
                 else params.link.damping_Nm_s_per_rad
             )
+
+    @property
+    def sensor_version(self) -> int:
+        return int(self.sensor_version_array[0])
 
     # Stepping ----------------------------------------------------------------------------
 
@@ -283,7 +289,7 @@ class BoardPlant:
 
     def _state_changed(self) -> None:
         self._readout = None
-        self.sensor_version += 1
+        self.sensor_version_array[0] += 1
 
     def set_external_torque(self, name: str, torque_Nm: float) -> None:
         self.joint_cfg[self._joint_index[name], dyn.JC_TAU_EXT] = torque_Nm

@@ -27,6 +27,10 @@ Timing: each byte costs `bits_per_byte / baud` on the wire; each reply starts a 
 reply latency (plus 2 us x return-delay register 7, plus any injected delay) after the
 request or the previous reply ends. `last_transaction` has the timeline of the last call
 and `bus_time_us` the running total, so a firmware tick can be charged for its traffic.
+
+`mirror` (`bus_mirror.BusMirror`) publishes, as numpy arrays, what a compiled harness
+needs to answer the firmware's per-tick sensor SYNC_READ and PWM SYNC_WRITE exactly as
+`transact` would; the bus keeps it up to date whatever path changes its state.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ import numpy as np
 
 from . import control_table as ct
 from . import feetech as ft
+from .bus_mirror import NOBODY, PYTHON, BusMirror
 from .dynamics import K_SUPPLY, S_DUTY, S_MEAN_CURRENT, S_TEMPERATURE, njit
 from .plant import BoardPlant
 
@@ -201,13 +206,15 @@ class ServoBus:
         ]
         for servo in self._servos:
             servo.saved = bytearray(servo.table)
+        self.mirror = BusMirror(len(self._servos), _PRESENT_SIZE)
+        self.mirror.byte_us[0] = self.byte_time_us
         self._by_id: dict[int, _Servo] = {}  # the hearing servo of each ID
         self._shared_ids: dict[int, list[_Servo]] = {}  # IDs that several hearing servos have
         self._profiled: list[_Servo] = []  # servos whose goal moves along a speed profile
         self.faults = FaultInjector(self, fault_seed)
         self._any_fault = False
-        self.bus_time_us = 0.0
-        self.last_transaction = Transaction(0, 0, 0.0, [])
+        self._last_transaction = Transaction(0, 0, 0.0, [])
+        self._fast_seen = 0  # mirror.fast_serial when _last_transaction was current
         self._volts_tenths = -1
         n = len(self._servos)
         self._present_step = -1
@@ -239,6 +246,7 @@ class ServoBus:
     def baud(self, baud: int) -> None:
         """The master's baud rate; servos set to another rate (register 6) stop hearing it."""
         self._baud = baud
+        self.mirror.byte_us[0] = self.byte_time_us
         for servo in self._servos:
             self._servo_settings_changed(servo)
         self._reindex()
@@ -246,6 +254,20 @@ class ServoBus:
     @property
     def byte_time_us(self) -> float:
         return self._bits_per_byte * 1e6 / self._baud
+
+    @property
+    def bus_time_us(self) -> float:
+        """Running total of bus time (also of the transactions a fast path answered)."""
+        return float(self.mirror.bus_time_us[0])
+
+    @property
+    def last_transaction(self) -> Transaction:
+        """Timeline of the last transaction, here or on the fast path."""
+        serial = int(self.mirror.fast_serial[0])
+        if serial != self._fast_seen:
+            self._fast_seen = serial
+            self._last_transaction = Transaction(*self.mirror.last_transaction())
+        return self._last_transaction
 
     def table(self, servo_id: int) -> bytes:
         """A copy of the control table of the servo wired as `servo_id`, present values fresh."""
@@ -345,8 +367,9 @@ class ServoBus:
             if reply_timeout_us is not None and received < expected:
                 now = max(now, request_end + reply_timeout_us)
         now += (len(request) - consumed) * byte_us
-        self.last_transaction = Transaction(len(request), len(out), now, timeline)
-        self.bus_time_us += now
+        self._last_transaction = Transaction(len(request), len(out), now, timeline)
+        self._fast_seen = int(self.mirror.fast_serial[0])
+        self.mirror.bus_time_us[0] += now
         return bytes(out)
 
     def _listening(self, servo_id: int) -> _Servo | None:
@@ -620,6 +643,7 @@ class ServoBus:
             )
             servo.has_offset = offset != 0
             servo.present_step = -1
+            self._publish_routes()
         elif value in (ct.TORQUE_OFF, ct.TORQUE_ON, ct.TORQUE_DAMPING):
             servo.table[ct.TORQUE_ENABLE] = value
 
@@ -644,10 +668,16 @@ class ServoBus:
 
     def _apply_drive(self, servo: _Servo) -> None:
         """Tell the plant what this servo's motor does, from its control table."""
+        was_direct = servo.pwm_direct
+        servo.pwm_direct = False
+        self._drive_servo(servo)
+        if servo.pwm_direct != was_direct:
+            self._publish_routes()
+
+    def _drive_servo(self, servo: _Servo) -> None:
         table = servo.table
         plant = self.plant
         wid = servo.wiring_id
-        servo.pwm_direct = False
         if servo in self._profiled:
             self._profiled.remove(servo)
         if servo.faults.disconnected:
@@ -742,6 +772,7 @@ class ServoBus:
         if not table[ct.MIN_VOLTAGE] <= self._volts_tenths <= table[ct.MAX_VOLTAGE]:
             bits |= ft.ERR_VOLTAGE
         servo.error_bits = bits
+        self.mirror.error_bits[servo.index] = bits
         table[ct.STATUS] = bits  # register 65 and the replies' error byte agree at once
 
     def _refresh_present(self, servo: _Servo) -> None:
@@ -772,12 +803,15 @@ class ServoBus:
         )  # fmt: skip
         self._present_block = self._present_rows.tobytes()
         self._present_step = self.plant.sensor_version
+        self.mirror.present_version[0] = self._present_step
 
     # Bookkeeping -------------------------------------------------------------------------------
 
     def _sample_supply(self) -> None:
         """Supply voltage in register units (0.1 V), read when the servos would measure it."""
-        volts = round(float(self.plant.consts[K_SUPPLY]) * 10.0)
+        supply = float(self.plant.consts[K_SUPPLY])
+        self.mirror.supply_seen[0] = supply
+        volts = round(supply * 10.0)
         if volts != self._volts_tenths:
             self._volts_tenths = volts
             for servo in self._servos:
@@ -810,10 +844,13 @@ class ServoBus:
         )
         self._overcurrent_time_s[i] = 0.01 * table[ct.OVERCURRENT_TIME]
         self._max_temperature_C[servo.index] = table[ct.MAX_TEMPERATURE]
+        self.mirror.delay_us[i] = servo.delay_us
         self._update_error_bits(servo)
+        self._publish_routes()
 
     def _faults_changed(self) -> None:
         self._any_fault = any(s.faults != ServoFaults() for s in self._servos)
+        self.mirror.any_fault[0] = self._any_fault
         for servo in self._servos:
             self._servo_settings_changed(servo)
             servo.present_step = -1  # register 65 shows forced error bits at once
@@ -827,6 +864,18 @@ class ServoBus:
                 groups.setdefault(servo.table[ct.ID], []).append(servo)
         self._by_id = {servo_id: group[0] for servo_id, group in groups.items()}
         self._shared_ids = {servo_id: g for servo_id, g in groups.items() if len(g) > 1}
+        self._publish_routes()
+
+    def _publish_routes(self) -> None:
+        """Which servo a fast path may answer for, by ID (see `bus_mirror`): a sensor read
+        for a hearing servo without a position offset, a PWM write for one in PWM drive."""
+        read, write = self.mirror.read_route, self.mirror.write_route
+        read.fill(NOBODY)
+        write.fill(NOBODY)
+        for servo_id, servo in self._by_id.items():
+            if servo.hears:
+                read[servo_id] = PYTHON if servo.has_offset else servo.index
+                write[servo_id] = servo.index if servo.pwm_direct else PYTHON
 
 
 @njit(cache=True, nogil=True)

@@ -10,6 +10,7 @@
 
 #include "board.hpp"
 #include "sil_export.hpp"
+#include "sim_bus.hpp"
 
 using namespace aha;
 
@@ -69,22 +70,30 @@ struct aha_board_options {
 namespace {
 
 // One adapter per interface: HostSink::write and Transport::write share a signature.
+// On a simulated bus in C++ (sil::SimBus) the servo link and the clock are that bus's.
 class ServoLink final : public servo::Transport {
  public:
-  explicit ServoLink(const aha_board_callbacks& cb) : cb_(cb) {}
+  ServoLink(const aha_board_callbacks& cb, sil::SimBus* bus) : cb_(cb), bus_(bus) {}
   bool write(const uint8_t* data, size_t len) override {
+    if (bus_ != nullptr) return bus_->write(data, len);
     return cb_.servo_write(cb_.user, data, len) != 0;
   }
   size_t read(uint8_t* out, size_t max, uint32_t timeout_us) override {
+    if (bus_ != nullptr) return bus_->read(out, max, timeout_us);
     const size_t n = cb_.servo_read(cb_.user, out, max, timeout_us);
     return n > max ? max : n;
   }
   void flush_input() override {
-    if (cb_.servo_flush != nullptr) cb_.servo_flush(cb_.user);
+    if (bus_ != nullptr) {
+      bus_->flush();
+    } else if (cb_.servo_flush != nullptr) {
+      cb_.servo_flush(cb_.user);
+    }
   }
 
  private:
   const aha_board_callbacks& cb_;
+  sil::SimBus* bus_;
 };
 
 class HostLink final : public app::HostSink {
@@ -100,11 +109,12 @@ class HostLink final : public app::HostSink {
 
 class CallbackClock final : public app::Clock {
  public:
-  explicit CallbackClock(const aha_board_callbacks& cb) : cb_(cb) {}
-  uint32_t now_us() override { return cb_.clock_now(cb_.user); }
+  CallbackClock(const aha_board_callbacks& cb, sil::SimBus* bus) : cb_(cb), bus_(bus) {}
+  uint32_t now_us() override { return bus_ != nullptr ? bus_->clock_now() : cb_.clock_now(cb_.user); }
 
  private:
   const aha_board_callbacks& cb_;
+  sil::SimBus* bus_;
 };
 
 class CallbackStorage final : public app::Storage {
@@ -174,11 +184,13 @@ app::BoardOptions to_options(const aha_board_options& o) {
 // Members in construction order: the board keeps references to the adapters, and they
 // to the copy of the callbacks.
 struct Handle {
-  Handle(const aha_board_callbacks& callbacks, const aha_board_options& options)
-      : cb(callbacks), servo(cb), host(cb), clock(cb), storage(cb),
+  Handle(const aha_board_callbacks& callbacks, const aha_board_options& options,
+         sil::SimBus* sim_bus)
+      : cb(callbacks), bus(sim_bus), servo(cb, bus), host(cb), clock(cb, bus), storage(cb),
         lift(cb, cb.lift_edge != nullptr ? options.lift_axes : uint8_t{0}),
         board(servo, host, clock, storage, to_options(options), &lift) {}
   aha_board_callbacks cb;
+  sil::SimBus* bus;  // not owned; NULL: the servo link and clock are callbacks
   ServoLink servo;
   HostLink host;
   CallbackClock clock;
@@ -208,17 +220,26 @@ AHA_EXPORT const char* aha_board_firmware_version(void) { return AHA_FIRMWARE_VE
 
 // NULL when a required callback is missing or the role is unknown. Nothing touches the
 // bus until aha_board_start() (or the first tick).
-AHA_EXPORT void* aha_board_new(const aha_board_callbacks* cb, const aha_board_options* options) {
+// On `sim_bus` (an aha_simbus_new() object, not owned, outliving the board), the servo
+// callbacks and clock_now are not used and may be NULL.
+AHA_EXPORT void* aha_board_new_on_bus(const aha_board_callbacks* cb,
+                                      const aha_board_options* options, void* sim_bus) {
   if (cb == nullptr || options == nullptr) return nullptr;
-  if (cb->host_write == nullptr || cb->servo_write == nullptr || cb->servo_read == nullptr ||
-      cb->clock_now == nullptr || cb->storage_read == nullptr || cb->storage_write == nullptr) {
+  const bool own_link =
+      cb->servo_write != nullptr && cb->servo_read != nullptr && cb->clock_now != nullptr;
+  if (cb->host_write == nullptr || cb->storage_read == nullptr || cb->storage_write == nullptr ||
+      (sim_bus == nullptr && !own_link)) {
     return nullptr;
   }
   if (!proto::is_known(static_cast<proto::BoardRole>(options->role))) return nullptr;
   const bool some = cb->lift_edge != nullptr || cb->lift_cancel != nullptr || cb->lift_switch != nullptr;
   const bool all = cb->lift_edge != nullptr && cb->lift_cancel != nullptr && cb->lift_switch != nullptr;
   if (some != all) return nullptr;
-  return new (std::nothrow) Handle(*cb, *options);
+  return new (std::nothrow) Handle(*cb, *options, static_cast<sil::SimBus*>(sim_bus));
+}
+
+AHA_EXPORT void* aha_board_new(const aha_board_callbacks* cb, const aha_board_options* options) {
+  return aha_board_new_on_bus(cb, options, nullptr);
 }
 
 AHA_EXPORT void aha_board_free(void* h) { delete static_cast<Handle*>(h); }
@@ -236,6 +257,25 @@ AHA_EXPORT void aha_board_host_bytes(void* h, const uint8_t* data, size_t len) {
 AHA_EXPORT void aha_board_tick(void* h, uint32_t now_us) {
   app::Board* b = board_of(h);
   if (b != nullptr) b->tick(now_us);
+}
+
+// On a sim bus: the tick at simulation time t_us (the board clock starts there, or later
+// if earlier bus work carried it past), then the tick.
+AHA_EXPORT void aha_board_tick_at(void* h, int64_t t_us) {
+  app::Board* b = board_of(h);
+  if (b == nullptr) return;
+  sil::SimBus* bus = static_cast<Handle*>(h)->bus;
+  if (bus != nullptr) bus->begin(t_us);
+  b->tick(static_cast<uint32_t>(t_us & 0xFFFFFFFF));
+}
+
+// Host bytes handled at simulation time t_us (on a sim bus, as aha_board_tick_at).
+AHA_EXPORT void aha_board_host_bytes_at(void* h, int64_t t_us, const uint8_t* data, size_t len) {
+  app::Board* b = board_of(h);
+  if (b == nullptr || data == nullptr) return;
+  sil::SimBus* bus = static_cast<Handle*>(h)->bus;
+  if (bus != nullptr) bus->begin(t_us);
+  b->on_host_bytes(data, len);
 }
 
 AHA_EXPORT uint32_t aha_board_tick_period_us(void* h) {
