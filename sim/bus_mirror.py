@@ -37,6 +37,13 @@ class BusMirror:
     bus_time_us: np.ndarray = field(init=False)  # running total of bus time
     fast_serial: np.ndarray = field(init=False)  # transactions the fast path answered
     last_tx: np.ndarray = field(init=False)  # request, reply bytes, duration, count, timeline
+    # Set by the bus: the plant's arrays the fast path reads or writes, and the tables.
+    plant_version: np.ndarray = field(init=False)  # the plant's sensor version, shape (1,)
+    consts: np.ndarray = field(init=False)  # the plant's constants (supply at supply_index)
+    supply_index: int = field(init=False)
+    duty: np.ndarray = field(init=False)  # the plant's duty command per servo (a view)
+    tables: list[bytearray] = field(init=False)  # each servo's control table
+    present_rows: np.ndarray = field(init=False)  # (servo_count, present_size) uint8
 
     def __post_init__(self) -> None:
         n = self.servo_count

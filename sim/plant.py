@@ -253,6 +253,11 @@ class BoardPlant:
         row[dyn.C_DEAD_POS], row[dyn.C_DEAD_NEG] = dead_zone_counts
         row[dyn.C_PUNCH] = min_pwm / PWM_FULL_SCALE
 
+    @property
+    def duty_command(self) -> np.ndarray:
+        """Each servo's open-loop duty command (-1..1): a view into the configuration."""
+        return self._duty_command
+
     def set_duty_at(self, index: int, duty: float) -> None:
         """Fast path for the bus: new duty (-1..1, servo frame) for a servo already in PWM drive."""
         self._duty_command[index] = duty

@@ -220,6 +220,12 @@ class ServoBus:
         self._present_step = -1
         self._present_block = b""
         self._present_rows = np.zeros((n, _PRESENT_SIZE), dtype=np.uint8)
+        mirror = self.mirror
+        mirror.plant_version = plant.sensor_version_array
+        mirror.consts, mirror.supply_index = plant.consts, K_SUPPLY
+        mirror.duty = plant.duty_command
+        mirror.tables = [servo.table for servo in self._servos]
+        mirror.present_rows = self._present_rows
         self._overload_fraction = np.zeros(n)  # register 36 as a duty fraction
         self._protection_time_s = np.zeros(n)  # register 35
         self._overload_time_s = np.zeros(n)
@@ -275,6 +281,12 @@ class ServoBus:
         self._sample_supply()
         self._refresh_present(servo)
         return bytes(servo.table)
+
+    def refresh_present_block(self) -> None:
+        """Encode the present values of every servo for this plant state (what a sensor
+        SYNC_READ does first when the plant has moved); `mirror.present_rows` holds them."""
+        if self._present_step != self.plant.sensor_version:
+            self._encode_present()
 
     def reply_delay_us(self, servo_id: int) -> float:
         """Time from the end of a request to the first byte of this servo's (current ID) reply."""

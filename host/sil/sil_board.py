@@ -37,6 +37,7 @@ from aharobot.sim.board import SimulatedBoard
 from aharobot.sim.rail import EDGE_DTYPE, SimRail
 
 from .binding import Binding, NativeObject
+from .bus_link import NativeBusLink
 
 ABI_VERSION = 2
 TICK_PERIOD_US = 15_000  # the upstream firmware's period; 1/66 s is not a whole number of us
@@ -111,10 +112,15 @@ _library = Binding(
         "aha_board_options_size": (_SIZE, []),
         "aha_board_firmware_version": (ctypes.c_char_p, []),
         "aha_board_new": (_VP, [ctypes.POINTER(_Callbacks), ctypes.POINTER(_Options)]),
+        "aha_board_new_on_bus": (
+            _VP, [ctypes.POINTER(_Callbacks), ctypes.POINTER(_Options), _VP]
+        ),
         "aha_board_free": (None, [_VP]),
         "aha_board_start": (None, [_VP]),
         "aha_board_host_bytes": (None, [_VP, ctypes.c_char_p, _SIZE]),
         "aha_board_tick": (None, [_VP, _U32]),
+        "aha_board_tick_at": (None, [_VP, ctypes.c_int64]),
+        "aha_board_host_bytes_at": (None, [_VP, ctypes.c_int64, ctypes.c_char_p, _SIZE]),
         "aha_board_tick_period_us": (_U32, [_VP]),
         "aha_board_stat_count": (_SIZE, []),
         "aha_board_stat_name": (ctypes.c_char_p, [_SIZE]),
@@ -358,6 +364,7 @@ class SilBoard(NativeObject):
         start: bool = True,
         rails: Sequence[Any] = (),
         lift_home_on_start: bool = True,
+        native_bus: bool = True,
     ) -> None:
         if role not in ROLES:
             raise ValueError(f"role must be one of {sorted(ROLES)}: {role!r}")
@@ -388,6 +395,13 @@ class SilBoard(NativeObject):
         self._host_out = bytearray()
         self._link = _TimedLink(sim.bus if sim is not None else _NoBus())
         self._epoch_us = sim.time_us if sim is not None else 0
+        # The servo link and clock in C++ (bus_link), or, with native_bus=False, in Python
+        # below (the reference the C++ is tested against).
+        self._bus_link = (
+            NativeBusLink(sim.bus if sim is not None else None, start_us=self._epoch_us)
+            if native_bus
+            else None
+        )
         self._epoch_elapsed = 0.0
         self._clock_us = self._epoch_us
         self._time_us = self._epoch_us  # simulation time when there is no plant
@@ -484,7 +498,11 @@ class SilBoard(NativeObject):
 
     def _create(self) -> None:
         options = _Options(**self._options, name=self._name)
-        self._open(self._lib, "aha_board_new", ctypes.byref(self._callbacks), ctypes.byref(options))
+        link = self._bus_link
+        self._open(
+            self._lib, "aha_board_new_on_bus", ctypes.byref(self._callbacks),
+            ctypes.byref(options), None if link is None else link.handle,
+        )  # fmt: skip
         self.tick_period_us = int(self._lib.aha_board_tick_period_us(self.handle))
 
     def start(self) -> None:
@@ -514,6 +532,11 @@ class SilBoard(NativeObject):
         """n firmware ticks, each followed by one tick period of plant time."""
         lib, h, link, sim = self._lib, self.handle, self._link, self.sim
         period = self.tick_period_us
+        if self._bus_link is not None and sim is not None and not self.rails:
+            for _ in range(n):  # the steady case, kept lean
+                lib.aha_board_tick_at(h, sim.time_us)
+                sim.step_us(period)
+            return
         for _ in range(n):
             t_k = sim.time_us if sim is not None else self._time_us
             # Each tick's clock starts at t_k, or later if bus time of earlier work
@@ -522,7 +545,10 @@ class SilBoard(NativeObject):
             self._epoch_elapsed = link.elapsed_us
             for axis_edges in self._edges:
                 axis_edges.clear()
-            lib.aha_board_tick(h, t_k & 0xFFFFFFFF)
+            if self._bus_link is not None:
+                lib.aha_board_tick_at(h, t_k)
+            else:
+                lib.aha_board_tick(h, t_k & 0xFFFFFFFF)
             if self.rails:
                 self._play_edges(t_k * 1000)
             if sim is not None:
@@ -574,6 +600,10 @@ class SilBoard(NativeObject):
 
     def write_host(self, data: bytes | bytearray) -> None:
         """Bytes from the host, handled at once at the current board time."""
+        if self._bus_link is not None:
+            data = bytes(data)
+            self._lib.aha_board_host_bytes_at(self.handle, self.time_us, data, len(data))
+            return
         self._epoch_us = max(self.time_us, self._clock_us)
         self._epoch_elapsed = self._link.elapsed_us
         data = bytes(data)
