@@ -32,7 +32,7 @@ class BusMirror:
     delay_us: np.ndarray = field(init=False)  # reply delay per servo
     present_version: np.ndarray = field(init=False)  # plant sensor version of the rows
     supply_seen: np.ndarray = field(init=False)  # supply (V) at the bus's last sample
-    any_fault: np.ndarray = field(init=False)  # an injected fault: replies via Python
+    any_fault: np.ndarray = field(init=False)  # an injected fault somewhere on the bus
     byte_us: np.ndarray = field(init=False)  # wire time of one byte
     bus_time_us: np.ndarray = field(init=False)  # running total of bus time
     fast_serial: np.ndarray = field(init=False)  # transactions the fast path answered

@@ -46,8 +46,8 @@ import numpy as np
 from . import control_table as ct
 from . import feetech as ft
 from .bus_mirror import NOBODY, PYTHON, BusMirror
-from .dynamics import K_SUPPLY, S_DUTY, S_MEAN_CURRENT, S_TEMPERATURE, njit
-from .plant import BoardPlant
+from .dynamics import K_SUPPLY, S_DUTY, S_MEAN_CURRENT, S_TEMPERATURE, njit, sense
+from .plant import BoardPlant, Readout
 
 _PRESENT_SIZE = ct.PRESENT_END - ct.PRESENT_FIRST
 
@@ -220,22 +220,32 @@ class ServoBus:
         self._present_step = -1
         self._present_block = b""
         self._present_rows = np.zeros((n, _PRESENT_SIZE), dtype=np.uint8)
+        encoder = plant.params.encoder
+        self._noise_free = not encoder.noise_counts > 0.0
+        self._moving_threshold = float(encoder.moving_threshold_counts_per_s)
+        # noise (none), position and speed: the sensing kernel's work arrays
+        self._sensed = (np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
         mirror = self.mirror
         mirror.plant_version = plant.sensor_version_array
         mirror.consts, mirror.supply_index = plant.consts, K_SUPPLY
         mirror.duty = plant.duty_command
         mirror.tables = [servo.table for servo in self._servos]
         mirror.present_rows = self._present_rows
-        self._overload_fraction = np.zeros(n)  # register 36 as a duty fraction
-        self._protection_time_s = np.zeros(n)  # register 35
-        self._overload_time_s = np.zeros(n)
-        self._overload_latched = np.zeros(n, dtype=np.bool_)
-        self._max_temperature_C = np.zeros(n)
-        self._overheated = np.zeros(n, dtype=np.bool_)
-        self._overcurrent_A = np.zeros(n)  # register 28 in A, inf while its protection is off
-        self._overcurrent_time_s = np.zeros(n)  # register 38
-        self._overcurrent_timer_s = np.zeros(n)
-        self._overcurrent_latched = np.zeros(n, dtype=np.bool_)
+        # The protections' settings and timers, one column each, and their flags: two
+        # arrays, so that the per-step scan is a call with few arguments (numba's dispatch
+        # costs per argument); the names are views of their columns.
+        self._limits = np.zeros((n, 7))
+        self._flags = np.zeros((n, 3), dtype=np.bool_)
+        (
+            self._overload_fraction,  # register 36 as a duty fraction
+            self._protection_time_s,  # register 35
+            self._overload_time_s,
+            self._max_temperature_C,
+            self._overcurrent_A,  # register 28 in A, inf while its protection is off
+            self._overcurrent_time_s,  # register 38
+            self._overcurrent_timer_s,
+        ) = self._limits.T
+        self._overload_latched, self._overheated, self._overcurrent_latched = self._flags.T
         self._sample_supply()
         for servo in self._servos:
             self._servo_settings_changed(servo)
@@ -302,13 +312,7 @@ class ServoBus:
         """Run the servos' protections on the new plant state; call after each plant step."""
         plant = self.plant
         self._sample_supply()
-        changed = _scan_protections(
-            plant.servo_state, S_DUTY, S_TEMPERATURE, S_MEAN_CURRENT, dt_s,
-            self._overload_fraction, self._protection_time_s, self._overload_time_s,
-            self._overload_latched, self._max_temperature_C, self._overheated,
-            self._overcurrent_A, self._overcurrent_time_s, self._overcurrent_timer_s,
-            self._overcurrent_latched,
-        )  # fmt: skip
+        changed = _scan_packed_protections(plant.servo_state, self._limits, self._flags, dt_s)
         if changed:
             for servo in self._servos:
                 i = servo.index
@@ -482,6 +486,8 @@ class ServoBus:
             rng = self.faults.rng
             if f.drop_count > 0:
                 f.drop_count -= 1
+                if not f.drop_count:
+                    self._publish_routes()
                 return []
             if f.drop_probability and rng.random() < f.drop_probability:
                 return []
@@ -489,6 +495,8 @@ class ServoBus:
                 f.corrupt_probability and rng.random() < f.corrupt_probability
             ):
                 f.corrupt_count = max(0, f.corrupt_count - 1)
+                if not f.corrupt_count:
+                    self._publish_routes()
                 frame = frame[:-1] + bytes(((frame[-1] + 1) & 0xFF,))
         return [(servo, frame)]
 
@@ -808,14 +816,24 @@ class ServoBus:
         servo.present_step = step
 
     def _encode_present(self) -> None:
-        r = self.plant.readout()
+        plant = self.plant
+        if self._noise_free:  # the readout is a pure function of the state: one kernel
+            _sense_present_rows(
+                plant.servo_state, plant.servo_cfg, plant.joint_of, plant.joint_state,
+                plant.consts, self._sensed[0], self._sensed[1], self._sensed[2],
+                self._moving_threshold, self._volts_tenths, ct.CURRENT_UNIT_A, self._present_rows,
+            )  # fmt: skip
+        else:  # the readout draws the noise of this state: it must be the plant's
+            self._encode_readout(plant.readout())
+        self._present_block = self._present_rows.tobytes()
+        self._present_step = plant.sensor_version
+        self.mirror.present_version[0] = self._present_step
+
+    def _encode_readout(self, r: Readout) -> None:
         _encode_present_rows(
             r.position_counts, r.speed_counts_per_s, r.duty, r.current_A, r.temperature_C, r.moving,
             self._volts_tenths, ct.CURRENT_UNIT_A, self._present_rows,
         )  # fmt: skip
-        self._present_block = self._present_rows.tobytes()
-        self._present_step = self.plant.sensor_version
-        self.mirror.present_version[0] = self._present_step
 
     # Bookkeeping -------------------------------------------------------------------------------
 
@@ -880,13 +898,18 @@ class ServoBus:
 
     def _publish_routes(self) -> None:
         """Which servo a fast path may answer for, by ID (see `bus_mirror`): a sensor read
-        for a hearing servo without a position offset, a PWM write for one in PWM drive."""
+        for a hearing servo without a position offset whose replies are neither dropped nor
+        corrupted (those draw on the fault generator), a PWM write for one in PWM drive."""
         read, write = self.mirror.read_route, self.mirror.write_route
         read.fill(NOBODY)
         write.fill(NOBODY)
         for servo_id, servo in self._by_id.items():
             if servo.hears:
-                read[servo_id] = PYTHON if servo.has_offset else servo.index
+                f = servo.faults
+                lossy = f.drop_count or f.drop_probability or f.corrupt_count or (
+                    f.corrupt_probability
+                )
+                read[servo_id] = PYTHON if servo.has_offset or lossy else servo.index
                 write[servo_id] = servo.index if servo.pwm_direct else PYTHON
 
 
@@ -914,6 +937,20 @@ def _encode_present_rows(
         m = min(abs(c), 0x7FFF) | (0x8000 if c < 0 else 0)
         rows[i, 13] = m & 0xFF
         rows[i, 14] = m >> 8
+
+
+@njit(cache=True, nogil=True)
+def _sense_present_rows(
+    servo_state, servo_cfg, joint_of, joint_state, consts, noise, position, speed,
+    moving_threshold, volts_tenths, current_unit, rows,
+):  # fmt: skip
+    """`BoardPlant.readout` without noise, encoded by `_encode_present_rows`, in one call."""
+    sense(servo_state, servo_cfg, joint_of, joint_state, consts, noise, position, speed)
+    _encode_present_rows(
+        position, speed, servo_state[:, S_DUTY], servo_state[:, S_MEAN_CURRENT],
+        servo_state[:, S_TEMPERATURE], np.abs(speed) >= moving_threshold, volts_tenths,
+        current_unit, rows,
+    )  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
@@ -964,6 +1001,17 @@ def _scan_protections(
             overheated[i] = hot
             changed = True
     return changed
+
+
+@njit(cache=True, nogil=True)
+def _scan_packed_protections(state, limits, flags, dt):
+    """`_scan_protections` on the bus's packed arrays (columns in the order of their
+    names in `ServoBus.__init__`)."""
+    return _scan_protections(
+        state, S_DUTY, S_TEMPERATURE, S_MEAN_CURRENT, dt,
+        limits[:, 0], limits[:, 1], limits[:, 2], flags[:, 0], limits[:, 3], flags[:, 1],
+        limits[:, 4], limits[:, 5], limits[:, 6], flags[:, 2],
+    )  # fmt: skip
 
 
 def _collide(replies: list[tuple[_Servo, bytes]]) -> list[tuple[_Servo, bytes]]:

@@ -14,6 +14,7 @@ from aharobot.sim import control_table as ct
 from aharobot.sim import feetech as ft
 from aharobot.sim.board import SimulatedBoard
 from aharobot.sim.bus_mirror import NOBODY, PYTHON
+from aharobot.sim.params import load_params
 from aharobot.sim.spec import arm_board_spec
 from conftest import need_sil_library
 
@@ -25,8 +26,10 @@ def sil_library() -> None:
     need_sil_library()
 
 
-def twins(seed: int = 0) -> tuple[SimulatedBoard, SimulatedBoard]:
-    return SimulatedBoard.arm(seed=seed), SimulatedBoard.arm(seed=seed)
+def twins(seed: int = 0, noise_counts: float = 0.0) -> tuple[SimulatedBoard, SimulatedBoard]:
+    """Two equal boards; with encoder noise, the readout draws from the plant's generator."""
+    params = load_params(overrides={"encoder": {"noise_counts": noise_counts}})
+    return SimulatedBoard.arm(seed=seed, params=params), SimulatedBoard.arm(seed=seed, params=params)
 
 
 def link_on(board: SimulatedBoard, *, fast: bool = True):
@@ -129,10 +132,10 @@ def random_event(rng: random.Random, boards, ids: list[int]) -> None:
             board.plant.set_external_torque("elbow", 2.0 * torque - 1.0)
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4])
-def test_random_exchanges_match_the_python_model(seed: int) -> None:
+@pytest.mark.parametrize(("seed", "noise_counts"), [(1, 0.0), (2, 0.0), (3, 0.0), (4, 0.8)])
+def test_random_exchanges_match_the_python_model(seed: int, noise_counts: float) -> None:
     rng = random.Random(seed)
-    native, reference = twins(seed)
+    native, reference = twins(seed, noise_counts)
     link = link_on(native)
     ids = list(native.plant.servo_ids)
     pwm_mode(link.transact, ids)
@@ -255,4 +258,21 @@ def test_the_sil_board_runs_the_same_on_both_links(fault: str) -> None:
         assert native.read_host() == python.read_host(), k
     assert native.stats().values == python.stats().values
     assert_same_state(native.sim, python.sim)
-    assert native._bus_link.fast_count > 240  # the per-tick exchanges went through C++
+    assert native._bus_link.fast_count > 300  # the per-tick exchanges went through C++
+
+
+def test_the_one_kernel_sensor_encoding_equals_the_plants_readout() -> None:
+    """The bus encodes a noise-free plant's present values in one kernel; they are what
+    encoding `BoardPlant.readout()` gives, in every state of a moving, loaded board."""
+    board = SimulatedBoard.arm()
+    bus, plant = board.bus, board.plant
+    rng = random.Random(5)
+    pwm_mode(bus.transact, list(plant.servo_ids))
+    for _ in range(60):
+        bus.transact(ft.sync_write_pwm([(sid, rng.randint(-1000, 1000)) for sid in plant.servo_ids]))
+        plant.set_external_torque("shoulder", rng.uniform(-3.0, 3.0))
+        board.step_us(15_000)
+        bus.refresh_present_block()
+        fused = bus.mirror.present_rows.copy()
+        bus._encode_readout(plant.readout())
+        assert np.array_equal(fused, bus.mirror.present_rows)

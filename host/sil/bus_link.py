@@ -166,6 +166,7 @@ class NativeBusLink(NativeObject):
 
     @property
     def elapsed_us(self) -> float:
+        """Bus time of the link so far: requests, replies and waited-out timeouts."""
         return float(self._lib.aha_simbus_elapsed_us(self.handle))
 
     @property

@@ -136,16 +136,23 @@ bool SimBus::fast_transact(const uint8_t* data, size_t len) {
 }
 
 bool SimBus::sync_read(const uint8_t* params, size_t n, double& now) {
-  if (*m_.any_fault != 0 || n < 3 || n - 2 > kMaxFastReplies) return false;
+  if (n < 3 || n - 2 > kMaxFastReplies) return false;
   const unsigned address = params[0];
   const unsigned length = params[1];
   const unsigned end = address + length;
   if (length == 0 || address < kPresentFirst || end > kRegWriteFlag) return false;
+  bool answered = false;
   for (size_t k = 2; k < n; ++k) {
-    if (m_.read_route[params[k]] == kPython) return false;
+    const int16_t route = m_.read_route[params[k]];
+    if (route == kPython) return false;
+    answered = answered || route >= 0;
   }
-  if (*m_.present_version != *m_.plant_version) refresh_(user_);
-  if (*m_.present_version != *m_.plant_version) return false;
+  // The Python bus encodes the present values first, except on a bus with a fault, where
+  // only a servo that answers makes it encode them.
+  if ((*m_.any_fault == 0 || answered) && *m_.present_version != *m_.plant_version) {
+    refresh_(user_);
+    if (*m_.present_version != *m_.plant_version) return false;
+  }
   const double byte_us = *m_.byte_us;
   const uint8_t size = static_cast<uint8_t>(length + 2);
   for (size_t k = 2; k < n; ++k) {

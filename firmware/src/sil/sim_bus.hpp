@@ -39,7 +39,7 @@ struct aha_simbus_mirror {
   const int64_t* plant_version;  // [1] the plant's sensor version now
   const double* supply;        // the plant's supply voltage now
   double* supply_seen;         // [1] the supply the bus last sampled
-  uint8_t* any_fault;          // [1] some injected fault: replies go through Python
+  uint8_t* any_fault;          // [1] an injected fault somewhere on the bus
   double* byte_us;             // [1] wire time of one byte at the bus baud rate
   double* bus_time_us;         // [1] running total of bus time
   int64_t* fast_serial;        // [1] transactions answered here
