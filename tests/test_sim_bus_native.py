@@ -29,7 +29,8 @@ def sil_library() -> None:
 def twins(seed: int = 0, noise_counts: float = 0.0) -> tuple[SimulatedBoard, SimulatedBoard]:
     """Two equal boards; with encoder noise, the readout draws from the plant's generator."""
     params = load_params(overrides={"encoder": {"noise_counts": noise_counts}})
-    return SimulatedBoard.arm(seed=seed, params=params), SimulatedBoard.arm(seed=seed, params=params)
+    board = SimulatedBoard.arm
+    return board(seed=seed, params=params), board(seed=seed, params=params)
 
 
 def link_on(board: SimulatedBoard, *, fast: bool = True):
@@ -269,7 +270,8 @@ def test_the_one_kernel_sensor_encoding_equals_the_plants_readout() -> None:
     rng = random.Random(5)
     pwm_mode(bus.transact, list(plant.servo_ids))
     for _ in range(60):
-        bus.transact(ft.sync_write_pwm([(sid, rng.randint(-1000, 1000)) for sid in plant.servo_ids]))
+        pwm = [(sid, rng.randint(-1000, 1000)) for sid in plant.servo_ids]
+        bus.transact(ft.sync_write_pwm(pwm))
         plant.set_external_torque("shoulder", rng.uniform(-3.0, 3.0))
         board.step_us(15_000)
         bus.refresh_present_block()
