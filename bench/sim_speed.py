@@ -14,8 +14,9 @@ Boards:
 
 Each run is `--seconds` of simulated time on a fresh board. Reported per board: the runs,
 the median real-time factor and its spread (lowest and highest) over those same runs,
-and the median wall time of one tick over all their ticks (the figure least disturbed
-when other processes pre-empt this one).
+the median wall time of one tick over all their ticks, and the real-time factor on this
+process's CPU time (simulated s / CPU s, median over the runs): the last two are the
+figures least disturbed when other processes share the cores and pre-empt this one.
 
 Run: python -m aharobot.bench.sim_speed [--seconds 20] [--runs 7]
 """
@@ -49,6 +50,7 @@ class Run:
 
     simulated_s: float
     wall_s: float
+    cpu_s: float
     tick_wall_s: list[float]
     bus_us_per_tick: float
 
@@ -66,6 +68,7 @@ class SpeedResult:
     min_rtf: float
     max_rtf: float
     median_tick_us: float
+    median_cpu_rtf: float
     bus_us_per_tick: float  # simulated bus traffic per tick
 
 
@@ -95,7 +98,7 @@ def measure(spec: BoardSpec, seconds: float) -> Run:
     bus = sil.sim.bus
     bus_before = bus.bus_time_us
     tick_wall: list[float] = []
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     for k in range(ticks):
         t0 = time.perf_counter()
         if k % every == 0:
@@ -103,10 +106,10 @@ def measure(spec: BoardSpec, seconds: float) -> Run:
         sil.step()
         sil.read_host()  # telemetry: the host's decoding is not the simulator's cost
         tick_wall.append(time.perf_counter() - t0)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     bus_us = (bus.bus_time_us - bus_before) / ticks
     sil.close()
-    return Run(ticks * sil.tick_period_us * 1e-6, wall, tick_wall, bus_us)
+    return Run(ticks * sil.tick_period_us * 1e-6, wall, cpu, tick_wall, bus_us)
 
 
 def summarise(name: str, spec: BoardSpec, runs: Sequence[Run]) -> SpeedResult:
@@ -119,6 +122,7 @@ def summarise(name: str, spec: BoardSpec, runs: Sequence[Run]) -> SpeedResult:
         min(factors),
         max(factors),
         statistics.median(t for r in runs for t in r.tick_wall_s) * 1e6,
+        statistics.median(r.simulated_s / r.cpu_s for r in runs),
         statistics.median(r.bus_us_per_tick for r in runs),
     )
 
@@ -145,7 +149,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"{r.name:>20} ({r.n_servos:2d} servos): median {r.median_rtf:5.0f}x "
             f"(runs {r.min_rtf:.0f}x-{r.max_rtf:.0f}x)  median tick {r.median_tick_us:6.1f} us "
-            f"(= {TICK_PERIOD_US / r.median_tick_us:4.0f}x)  "
+            f"(= {TICK_PERIOD_US / r.median_tick_us:4.0f}x)  on CPU time {r.median_cpu_rtf:5.0f}x  "
             f"bus traffic {r.bus_us_per_tick:5.0f} us/tick"
         )
     return 0
