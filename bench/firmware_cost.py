@@ -23,6 +23,7 @@ Run: python -m aharobot.bench.firmware_cost [--board arm|joint] [--ticks 300]
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import shutil
 import subprocess
@@ -36,8 +37,12 @@ ESP32_MHZ = 240.0
 INSTRUCTION_RATIO = 1.3  # assumption: Xtensa LX6 instructions per x86-64 instruction
 CPI = 1.5  # assumption: cycles per instruction on the LX6
 TICK_FUNCTION = "aha::app::Board::tick"
-# Inside the tick, not the firmware's own work on the ESP32 (inclusive costs subtracted).
-NOT_FIRMWARE = ("aha::sil::SimBus::", "HostLink::write")
+# Inside the tick, not the firmware's own work on the ESP32 (inclusive costs subtracted):
+# the simulated link's entry points and the host byte sink.
+NOT_FIRMWARE_ENTRIES = (
+    "aha::sil::SimBus::write", "aha::sil::SimBus::read", "aha::sil::SimBus::flush",
+    "aha::sil::SimBus::clock_now", "HostLink::write",
+)  # fmt: skip
 
 
 class FirmwareCostError(RuntimeError):
@@ -69,74 +74,95 @@ def _child(board: str, ticks: int) -> None:
     from aharobot.sim.spec import arm_board_spec
 
     sil, host, joints = started_board(arm_board_spec() if board == "arm" else four_servo_board())
+    # Instrumentation only from here: the imports and numba's start under it take ages.
+    subprocess.run(["callgrind_control", "--instr=on", str(os.getpid())], check=True,
+                   capture_output=True)  # fmt: skip
     host.send(joint_targets([(j, TARGET_COUNTS * RAD_PER_COUNT) for j in joints], "one_shot"))
     for _ in range(ticks):
         sil.step()
         sil.read_host()
-    print(sil.stats().ticks)
 
 
-_LINE = re.compile(r"^\s*([\d,]+)\s+\([^)]*\)\s+(?:\*\s+)?(\S.*)$")
+# "14,816,887 (100.0%)  path/board.cpp:aha::app::Board::tick(unsigned int) [lib.so]"
+_LINE = re.compile(r"^\s*(?P<ir>[\d,]+) \([^)]*\)\s+(?:[^:\s]*:)?(?P<function>[^\[]+?)(?: \[.*)?$")
 
 
 def inclusive_costs(annotated: str) -> dict[str, int]:
-    """Function -> inclusive instruction count from `callgrind_annotate --inclusive=yes`."""
+    """Function -> inclusive instruction count from `callgrind_annotate --inclusive=yes`.
+
+    A function is listed once per source file its instructions come from (inlined
+    headers); the largest of those lines is the whole function's inclusive cost.
+    """
     costs: dict[str, int] = {}
     for line in annotated.splitlines():
         match = _LINE.match(line)
-        if match:
-            name = match[2].split(":", 1)[1] if ":" in match[2].split(" ")[0] else match[2]
-            costs[name.split(" [")[0].strip()] = int(match[1].replace(",", ""))
+        if match and not match["function"].startswith("=>"):  # a call line of a source
+            name, ir = match["function"].strip(), int(match["ir"].replace(",", ""))
+            costs[name] = max(ir, costs.get(name, 0))
     return costs
 
 
+def _function(name: str) -> str:
+    """`aha::sil::SimBus::write` of `aha::sil::SimBus::write(unsigned char const*, ...)`:
+    the name without its argument list (the parenthesis matching the last one)."""
+    if not name.endswith(")"):
+        return name
+    depth = 0
+    for i in range(len(name) - 1, -1, -1):
+        depth += {")": 1, "(": -1}.get(name[i], 0)
+        if depth == 0:
+            return name[:i]
+    return name
+
+
 def cost_from(costs: dict[str, int], board: str, ticks: int) -> FirmwareCost:
-    tick = sum(v for name, v in costs.items() if name.startswith(TICK_FUNCTION + "("))
-    # Outermost only: a SimBus function called from another one is inside its cost.
+    tick = max((v for name, v in costs.items() if _function(name) == TICK_FUNCTION), default=0)
+    # The link's entry points (none calls another) and the host sink, each inclusive.
     excluded = sum(
-        v for name, v in costs.items()
-        if any(part in name for part in NOT_FIRMWARE)
-        and name.split("(")[0].endswith(("SimBus::write", "SimBus::read", "SimBus::flush",
-                                         "SimBus::clock_now", "HostLink::write"))
-    )  # fmt: skip
+        v for name, v in costs.items() if _function(name).endswith(NOT_FIRMWARE_ENTRIES)
+    )
     if tick == 0:
         raise FirmwareCostError(f"no {TICK_FUNCTION} in the callgrind profile")
     return FirmwareCost(board, ticks, tick, excluded)
 
 
-def measure(board: str = "arm", ticks: int = 300) -> FirmwareCost:
-    for tool in ("valgrind", "callgrind_annotate"):
+def measure(board: str = "arm", ticks: int = 300, keep: Path | None = None) -> FirmwareCost:
+    """The estimate from one valgrind run; `keep`: write callgrind_annotate's output there."""
+    for tool in ("valgrind", "callgrind_annotate", "callgrind_control"):
         if shutil.which(tool) is None:
             raise FirmwareCostError(f"{tool} is not installed (Debian: apt-get install valgrind)")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "callgrind.out"
         run = subprocess.run(
-            ["valgrind", "--tool=callgrind", f"--toggle-collect={TICK_FUNCTION}*",
+            ["valgrind", "--tool=callgrind", "--instr-atstart=no",
+             f"--toggle-collect={TICK_FUNCTION}*",
              f"--callgrind-out-file={out}", sys.executable, "-m", __spec__.name,
              "--child", "--board", board, "--ticks", str(ticks)],
             capture_output=True, text=True, check=False,
         )  # fmt: skip
         if run.returncode != 0 or not out.exists():
             raise FirmwareCostError(f"valgrind failed:\n{run.stderr[-2000:]}")
-        counted = int(run.stdout.split()[-1])  # the board's own tick count
         annotated = subprocess.run(
-            ["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out)],
+            ["callgrind_annotate", "--inclusive=yes", "--threshold=100", "--auto=no", str(out)],
             capture_output=True, text=True, check=True,
         ).stdout  # fmt: skip
-    return cost_from(inclusive_costs(annotated), board, counted)
+    if keep is not None:
+        keep.write_text(annotated)
+    return cost_from(inclusive_costs(annotated), board, ticks)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--board", choices=("arm", "joint"), default="arm")
     parser.add_argument("--ticks", type=int, default=300, help="ticks under valgrind")
+    parser.add_argument("--annotated", type=Path, help="keep callgrind_annotate's output here")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
         _child(args.board, args.ticks)
         return 0
     try:
-        cost = measure(args.board, args.ticks)
+        cost = measure(args.board, args.ticks, args.annotated)
     except FirmwareCostError as exc:
         print(f"firmware_cost: {exc}", file=sys.stderr)
         return 2

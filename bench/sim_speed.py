@@ -18,13 +18,18 @@ the median wall time of one tick over all their ticks, and the real-time factor 
 process's CPU time (simulated s / CPU s, median over the runs): the last two are the
 figures least disturbed when other processes share the cores and pre-empt this one.
 
-Run: python -m aharobot.bench.sim_speed [--seconds 20] [--runs 7]
+With `--esp32`, each board's line also gives an ESTIMATE of the firmware's compute per
+tick on the ESP32 (`bench.firmware_cost`: callgrind instruction counts scaled to a
+240 MHz LX6; needs valgrind, a few minutes), beside the bus time it adds to.
+
+Run: python -m aharobot.bench.sim_speed [--seconds 20] [--runs 7] [--esp32]
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -139,8 +144,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per run")
     parser.add_argument("--runs", type=int, default=7, help="runs per board")
+    parser.add_argument(
+        "--esp32", action="store_true", help="also estimate the ESP32 compute per tick (valgrind)"
+    )
     args = parser.parse_args(argv)
     boards = [("12-servo arm board", arm_board_spec()), ("one 4-servo joint", four_servo_board())]
+    compute = {name: "" for name, _ in boards}
+    if args.esp32:
+        from aharobot.bench import firmware_cost
+
+        try:
+            for (name, _), kind in zip(boards, ("arm", "joint"), strict=True):
+                cost = firmware_cost.measure(kind)
+                compute[name] = f"  ESP32 compute ESTIMATE {cost.esp32_us_per_tick:4.0f} us/tick"
+        except firmware_cost.FirmwareCostError as exc:
+            print(f"sim_speed: {exc}", file=sys.stderr)
+            return 2
     print("SIL board: the firmware compiled for the host driving the simulated servos, "
           "15 ms ticks, telemetry every tick.")
     print(f"{args.runs} runs of {args.seconds:g} simulated s per board; real-time factor = "
@@ -150,7 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{r.name:>20} ({r.n_servos:2d} servos): median {r.median_rtf:5.0f}x "
             f"(runs {r.min_rtf:.0f}x-{r.max_rtf:.0f}x)  median tick {r.median_tick_us:6.1f} us "
             f"(= {TICK_PERIOD_US / r.median_tick_us:4.0f}x)  on CPU time {r.median_cpu_rtf:5.0f}x  "
-            f"bus traffic {r.bus_us_per_tick:5.0f} us/tick"
+            f"bus traffic {r.bus_us_per_tick:5.0f} us/tick{compute[r.name]}"
         )
     return 0
 

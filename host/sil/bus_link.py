@@ -171,5 +171,6 @@ class NativeBusLink(NativeObject):
 
     @property
     def fast_count(self) -> int:
-        """Requests answered in C++ so far."""
-        return int(self._lib.aha_simbus_fast_count(self.handle))
+        """Requests answered in C++ so far (the others went to `ServoBus.transact`)."""
+        count: int = self._lib.aha_simbus_fast_count(self.handle)
+        return count
