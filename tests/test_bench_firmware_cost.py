@@ -17,7 +17,7 @@ Ir                   file:function
   300,000 (30.00%)  /fw/sim_bus.cpp:aha::sil::SimBus::write(unsigned char const*, unsigned)
   290,000 (29.00%)  /fw/sim_bus.cpp:aha::sil::SimBus::transact(int)
   100,000 (10.00%)  /fw/abi.cpp:(anonymous namespace)::HostLink::write(unsigned char const*)
-   20,000 ( 2.00%)  /fw/sim_bus.cpp:aha::sil::SimBus::read(unsigned char*, unsigned, unsigned)
+   20,000 ( 2.00%)  /fw/sim_bus.cpp:aha::sil::SimBus::read(unsigned char*, unsigned)
     1,000 ( 0.10%)  /usr/include/vector:aha::sil::SimBus::read(unsigned char*, unsigned)
       200 ( 0.02%)  /fw/lib/app/src/host_link.hpp:aha::app::Board::tick(unsigned int)
 """
