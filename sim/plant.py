@@ -97,6 +97,7 @@ class BoardPlant:
         # Changes whenever what the sensors would read may have changed; an array so that a
         # compiled harness can see it (`sensor_version` is its value).
         self.sensor_version_array = np.zeros(1, dtype=np.int64)
+        self._sensor_version = 0  # the same, as a Python int (cheaper to read)
         self.servo_state = np.zeros((n, dyn.N_SERVO_STATE))
         self.consts = _constants(params)
         self.servo_state[:, dyn.S_TEMPERATURE] = params.thermal.ambient_C
@@ -165,7 +166,7 @@ class BoardPlant:
 
     @property
     def sensor_version(self) -> int:
-        return int(self.sensor_version_array[0])
+        return self._sensor_version
 
     # Stepping ----------------------------------------------------------------------------
 
@@ -294,7 +295,8 @@ class BoardPlant:
 
     def _state_changed(self) -> None:
         self._readout = None
-        self.sensor_version_array[0] += 1
+        self._sensor_version += 1
+        self.sensor_version_array[0] = self._sensor_version
 
     def set_external_torque(self, name: str, torque_Nm: float) -> None:
         self.joint_cfg[self._joint_index[name], dyn.JC_TAU_EXT] = torque_Nm

@@ -216,6 +216,7 @@ class ServoBus:
         self._last_transaction = Transaction(0, 0, 0.0, [])
         self._fast_seen = 0  # mirror.fast_serial when _last_transaction was current
         self._volts_tenths = -1
+        self._supply_seen = math.nan  # mirror.supply_seen, as a Python float
         n = len(self._servos)
         self._present_step = -1
         self._present_block = b""
@@ -223,8 +224,11 @@ class ServoBus:
         encoder = plant.params.encoder
         self._noise_free = not encoder.noise_counts > 0.0
         self._moving_threshold = float(encoder.moving_threshold_counts_per_s)
-        # noise (none), position and speed: the sensing kernel's work arrays
-        self._sensed = (np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+        # noise (none), position, speed and moving: the sensing kernel's work arrays
+        self._sensed = (
+            np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+            np.zeros(n, dtype=np.bool_),
+        )  # fmt: skip
         mirror = self.mirror
         mirror.plant_version = plant.sensor_version_array
         mirror.consts, mirror.supply_index = plant.consts, K_SUPPLY
@@ -820,7 +824,7 @@ class ServoBus:
         if self._noise_free:  # the readout is a pure function of the state: one kernel
             _sense_present_rows(
                 plant.servo_state, plant.servo_cfg, plant.joint_of, plant.joint_state,
-                plant.consts, self._sensed[0], self._sensed[1], self._sensed[2],
+                plant.consts, *self._sensed,
                 self._moving_threshold, self._volts_tenths, ct.CURRENT_UNIT_A, self._present_rows,
             )  # fmt: skip
         else:  # the readout draws the noise of this state: it must be the plant's
@@ -840,7 +844,8 @@ class ServoBus:
     def _sample_supply(self) -> None:
         """Supply voltage in register units (0.1 V), read when the servos would measure it."""
         supply = float(self.plant.consts[K_SUPPLY])
-        self.mirror.supply_seen[0] = supply
+        if supply != self._supply_seen:
+            self._supply_seen = self.mirror.supply_seen[0] = supply
         volts = round(supply * 10.0)
         if volts != self._volts_tenths:
             self._volts_tenths = volts
@@ -941,15 +946,16 @@ def _encode_present_rows(
 
 @njit(cache=True, nogil=True)
 def _sense_present_rows(
-    servo_state, servo_cfg, joint_of, joint_state, consts, noise, position, speed,
+    servo_state, servo_cfg, joint_of, joint_state, consts, noise, position, speed, moving,
     moving_threshold, volts_tenths, current_unit, rows,
 ):  # fmt: skip
     """`BoardPlant.readout` without noise, encoded by `_encode_present_rows`, in one call."""
     sense(servo_state, servo_cfg, joint_of, joint_state, consts, noise, position, speed)
+    for i in range(moving.shape[0]):
+        moving[i] = abs(speed[i]) >= moving_threshold
     _encode_present_rows(
         position, speed, servo_state[:, S_DUTY], servo_state[:, S_MEAN_CURRENT],
-        servo_state[:, S_TEMPERATURE], np.abs(speed) >= moving_threshold, volts_tenths,
-        current_unit, rows,
+        servo_state[:, S_TEMPERATURE], moving, volts_tenths, current_unit, rows,
     )  # fmt: skip
 
 

@@ -121,6 +121,7 @@ _library = Binding(
         "aha_board_tick": (None, [_VP, _U32]),
         "aha_board_tick_at": (None, [_VP, ctypes.c_int64]),
         "aha_board_host_bytes_at": (None, [_VP, ctypes.c_int64, ctypes.c_char_p, _SIZE]),
+        "aha_board_host_take": (_SIZE, [_VP, ctypes.c_void_p, _SIZE]),
         "aha_board_tick_period_us": (_U32, [_VP]),
         "aha_board_stat_count": (_SIZE, []),
         "aha_board_stat_name": (ctypes.c_char_p, [_SIZE]),
@@ -393,6 +394,7 @@ class SilBoard(NativeObject):
         )  # fmt: skip
         self._name = name.encode("ascii") if name is not None else None
         self._host_out = bytearray()
+        self._host_buffer = ctypes.create_string_buffer(1 << 14)  # read_host's, on the C++ link
         self._link = _TimedLink(sim.bus if sim is not None else _NoBus())
         self._epoch_us = sim.time_us if sim is not None else 0
         # The servo link and clock in C++ (bus_link), or, with native_bus=False, in Python
@@ -489,9 +491,11 @@ class SilBoard(NativeObject):
             (_LIFT_EDGE(lift_edge), _LIFT_CANCEL(lift_cancel), _LIFT_SWITCH(lift_switch))
             if rails else (_LIFT_EDGE(), _LIFT_CANCEL(), _LIFT_SWITCH())
         )  # fmt: skip
+        # On the C++ bus link the board keeps its host bytes until read_host takes them.
+        host_sink = _HOST_WRITE() if self._bus_link is not None else _HOST_WRITE(host_write)
         # Kept on the instance: ctypes does not hold references to callback objects.
         self._callbacks = _Callbacks(
-            None, _HOST_WRITE(host_write), _SERVO_WRITE(servo_write), _SERVO_READ(servo_read),
+            None, host_sink, _SERVO_WRITE(servo_write), _SERVO_READ(servo_read),
             _SERVO_FLUSH(servo_flush), _CLOCK(clock_now), _STORAGE_READ(storage_read),
             _STORAGE_WRITE(storage_write), *lift_cbs,
         )  # fmt: skip
@@ -611,9 +615,20 @@ class SilBoard(NativeObject):
 
     def read_host(self) -> bytes:
         """Everything the board sent since the last call."""
+        if self._bus_link is not None:
+            return self._take_host() if self._h is not None else b""
         out = bytes(self._host_out)
         self._host_out.clear()
         return out
+
+    def _take_host(self) -> bytes:
+        buffer, size = self._host_buffer, len(self._host_buffer)
+        chunks = []
+        while True:
+            n = self._lib.aha_board_host_take(self.handle, buffer, size)
+            chunks.append(ctypes.string_at(buffer, n))
+            if n < size:
+                return b"".join(chunks)
 
     # State ----------------------------------------------------------------------------------
 

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include <new>
+#include <vector>
 
 #include "board.hpp"
 #include "sil_export.hpp"
@@ -96,15 +97,28 @@ class ServoLink final : public servo::Transport {
   sil::SimBus* bus_;
 };
 
+// Without a host_write callback the bytes wait here for aha_board_host_take() (one call
+// per read instead of a callback per frame).
 class HostLink final : public app::HostSink {
  public:
   explicit HostLink(const aha_board_callbacks& cb) : cb_(cb) {}
   bool write(const uint8_t* data, size_t len) override {
+    if (cb_.host_write == nullptr) {
+      pending_.insert(pending_.end(), data, data + len);
+      return true;
+    }
     return cb_.host_write(cb_.user, data, len) != 0;
+  }
+  size_t take(uint8_t* out, size_t max) {
+    const size_t n = max < pending_.size() ? max : pending_.size();
+    memcpy(out, pending_.data(), n);
+    pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(n));
+    return n;
   }
 
  private:
   const aha_board_callbacks& cb_;
+  std::vector<uint8_t> pending_;
 };
 
 class CallbackClock final : public app::Clock {
@@ -221,13 +235,14 @@ AHA_EXPORT const char* aha_board_firmware_version(void) { return AHA_FIRMWARE_VE
 // NULL when a required callback is missing or the role is unknown. Nothing touches the
 // bus until aha_board_start() (or the first tick).
 // On `sim_bus` (an aha_simbus_new() object, not owned, outliving the board), the servo
-// callbacks and clock_now are not used and may be NULL.
+// callbacks and clock_now are not used and may be NULL. host_write may be NULL: the
+// board's bytes for the host are then kept for aha_board_host_take().
 AHA_EXPORT void* aha_board_new_on_bus(const aha_board_callbacks* cb,
                                       const aha_board_options* options, void* sim_bus) {
   if (cb == nullptr || options == nullptr) return nullptr;
   const bool own_link =
       cb->servo_write != nullptr && cb->servo_read != nullptr && cb->clock_now != nullptr;
-  if (cb->host_write == nullptr || cb->storage_read == nullptr || cb->storage_write == nullptr ||
+  if (cb->storage_read == nullptr || cb->storage_write == nullptr ||
       (sim_bus == nullptr && !own_link)) {
     return nullptr;
   }
@@ -239,7 +254,15 @@ AHA_EXPORT void* aha_board_new_on_bus(const aha_board_callbacks* cb,
 }
 
 AHA_EXPORT void* aha_board_new(const aha_board_callbacks* cb, const aha_board_options* options) {
+  if (cb == nullptr || cb->host_write == nullptr) return nullptr;
   return aha_board_new_on_bus(cb, options, nullptr);
+}
+
+// The host bytes kept for the caller (no host_write callback): up to `max` of them, oldest
+// first; returns how many were copied.
+AHA_EXPORT size_t aha_board_host_take(void* h, uint8_t* out, size_t max) {
+  if (h == nullptr || out == nullptr) return 0;
+  return static_cast<Handle*>(h)->host.take(out, max);
 }
 
 AHA_EXPORT void aha_board_free(void* h) { delete static_cast<Handle*>(h); }
