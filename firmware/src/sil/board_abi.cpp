@@ -111,6 +111,7 @@ class HostLink final : public app::HostSink {
   }
   size_t take(uint8_t* out, size_t max) {
     const size_t n = max < pending_.size() ? max : pending_.size();
+    if (n == 0) return 0;
     memcpy(out, pending_.data(), n);
     pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(n));
     return n;

@@ -111,8 +111,10 @@ void SimBus::transact(const uint8_t* data, size_t len) {
 }
 
 void SimBus::set_reply(const uint8_t* data, size_t len, const double* timeline, size_t replies) {
-  reply_.assign(data, data + len);
-  timeline_.assign(timeline, timeline + 3 * replies);
+  reply_.clear();
+  timeline_.clear();
+  if (data != nullptr) reply_.assign(data, data + len);
+  if (timeline != nullptr) timeline_.assign(timeline, timeline + 3 * replies);
 }
 
 // A request that is exactly one well-formed broadcast SYNC_READ of sensor registers or
@@ -263,9 +265,11 @@ AHA_EXPORT size_t aha_simbus_transact(void* h, const uint8_t* data, size_t len, 
   bus.transact(data, len);
   const std::vector<uint8_t>& r = bus.reply();
   const std::vector<double>& t = bus.timeline();
-  memcpy(out, r.data(), std::min(max, r.size()));
   const size_t count = t.size() / 3;
-  memcpy(timeline, t.data(), std::min(count, max_replies) * 3 * sizeof(double));
+  if (!r.empty() && out != nullptr) memcpy(out, r.data(), std::min(max, r.size()));
+  if (count != 0 && timeline != nullptr) {
+    memcpy(timeline, t.data(), std::min(count, max_replies) * 3 * sizeof(double));
+  }
   if (replies != nullptr) *replies = count;
   return r.size();
 }
