@@ -14,16 +14,22 @@ Boards:
 
 Each run is `--seconds` of simulated time on a fresh board. Reported per board: the runs,
 the median real-time factor and its spread (lowest and highest) over those same runs,
-and the median wall time of one tick over all their ticks (the figure least disturbed
-when other processes pre-empt this one).
+the median wall time of one tick over all their ticks, and the real-time factor on this
+process's CPU time (simulated s / CPU s, median over the runs): the last two are the
+figures least disturbed when other processes share the cores and pre-empt this one.
 
-Run: python -m aharobot.bench.sim_speed [--seconds 20] [--runs 7]
+With `--esp32`, each board's line also gives an ESTIMATE of the firmware's compute per
+tick on the ESP32 (`bench.firmware_cost`: callgrind instruction counts scaled to a
+240 MHz LX6; needs valgrind, a few minutes), beside the bus time it adds to.
+
+Run: python -m aharobot.bench.sim_speed [--seconds 20] [--runs 7] [--esp32]
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -49,6 +55,7 @@ class Run:
 
     simulated_s: float
     wall_s: float
+    cpu_s: float
     tick_wall_s: list[float]
     bus_us_per_tick: float
 
@@ -66,6 +73,7 @@ class SpeedResult:
     min_rtf: float
     max_rtf: float
     median_tick_us: float
+    median_cpu_rtf: float
     bus_us_per_tick: float  # simulated bus traffic per tick
 
 
@@ -95,7 +103,7 @@ def measure(spec: BoardSpec, seconds: float) -> Run:
     bus = sil.sim.bus
     bus_before = bus.bus_time_us
     tick_wall: list[float] = []
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     for k in range(ticks):
         t0 = time.perf_counter()
         if k % every == 0:
@@ -103,10 +111,10 @@ def measure(spec: BoardSpec, seconds: float) -> Run:
         sil.step()
         sil.read_host()  # telemetry: the host's decoding is not the simulator's cost
         tick_wall.append(time.perf_counter() - t0)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     bus_us = (bus.bus_time_us - bus_before) / ticks
     sil.close()
-    return Run(ticks * sil.tick_period_us * 1e-6, wall, tick_wall, bus_us)
+    return Run(ticks * sil.tick_period_us * 1e-6, wall, cpu, tick_wall, bus_us)
 
 
 def summarise(name: str, spec: BoardSpec, runs: Sequence[Run]) -> SpeedResult:
@@ -119,6 +127,7 @@ def summarise(name: str, spec: BoardSpec, runs: Sequence[Run]) -> SpeedResult:
         min(factors),
         max(factors),
         statistics.median(t for r in runs for t in r.tick_wall_s) * 1e6,
+        statistics.median(r.simulated_s / r.cpu_s for r in runs),
         statistics.median(r.bus_us_per_tick for r in runs),
     )
 
@@ -135,8 +144,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per run")
     parser.add_argument("--runs", type=int, default=7, help="runs per board")
+    parser.add_argument(
+        "--esp32", action="store_true", help="also estimate the ESP32 compute per tick (valgrind)"
+    )
     args = parser.parse_args(argv)
     boards = [("12-servo arm board", arm_board_spec()), ("one 4-servo joint", four_servo_board())]
+    compute = {name: "" for name, _ in boards}
+    if args.esp32:
+        from aharobot.bench import firmware_cost
+
+        try:
+            for (name, _), kind in zip(boards, ("arm", "joint"), strict=True):
+                cost = firmware_cost.measure(kind)
+                compute[name] = f"  ESP32 compute ESTIMATE {cost.esp32_us_per_tick:4.0f} us/tick"
+        except firmware_cost.FirmwareCostError as exc:
+            print(f"sim_speed: {exc}", file=sys.stderr)
+            return 2
     print("SIL board: the firmware compiled for the host driving the simulated servos, "
           "15 ms ticks, telemetry every tick.")
     print(f"{args.runs} runs of {args.seconds:g} simulated s per board; real-time factor = "
@@ -145,8 +168,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"{r.name:>20} ({r.n_servos:2d} servos): median {r.median_rtf:5.0f}x "
             f"(runs {r.min_rtf:.0f}x-{r.max_rtf:.0f}x)  median tick {r.median_tick_us:6.1f} us "
-            f"(= {TICK_PERIOD_US / r.median_tick_us:4.0f}x)  "
-            f"bus traffic {r.bus_us_per_tick:5.0f} us/tick"
+            f"(= {TICK_PERIOD_US / r.median_tick_us:4.0f}x)  on CPU time {r.median_cpu_rtf:5.0f}x  "
+            f"bus traffic {r.bus_us_per_tick:5.0f} us/tick{compute[r.name]}"
         )
     return 0
 

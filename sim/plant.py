@@ -94,7 +94,10 @@ class BoardPlant:
         self._configure_joints()
         self.time_s = 0.0
         self.step_count = 0
-        self.sensor_version = 0  # changes whenever what the sensors would read may have changed
+        # Changes whenever what the sensors would read may have changed; an array so that a
+        # compiled harness can see it (`sensor_version` is its value).
+        self.sensor_version_array = np.zeros(1, dtype=np.int64)
+        self._sensor_version = 0  # the same, as a Python int (cheaper to read)
         self.servo_state = np.zeros((n, dyn.N_SERVO_STATE))
         self.consts = _constants(params)
         self.servo_state[:, dyn.S_TEMPERATURE] = params.thermal.ambient_C
@@ -160,6 +163,10 @@ class BoardPlant:
                 if joint.link_damping_Nm_s_per_rad is not None
                 else params.link.damping_Nm_s_per_rad
             )
+
+    @property
+    def sensor_version(self) -> int:
+        return self._sensor_version
 
     # Stepping ----------------------------------------------------------------------------
 
@@ -247,6 +254,11 @@ class BoardPlant:
         row[dyn.C_DEAD_POS], row[dyn.C_DEAD_NEG] = dead_zone_counts
         row[dyn.C_PUNCH] = min_pwm / PWM_FULL_SCALE
 
+    @property
+    def duty_command(self) -> np.ndarray:
+        """Each servo's open-loop duty command (-1..1): a view into the configuration."""
+        return self._duty_command
+
     def set_duty_at(self, index: int, duty: float) -> None:
         """Fast path for the bus: new duty (-1..1, servo frame) for a servo already in PWM drive."""
         self._duty_command[index] = duty
@@ -283,7 +295,8 @@ class BoardPlant:
 
     def _state_changed(self) -> None:
         self._readout = None
-        self.sensor_version += 1
+        self._sensor_version += 1
+        self.sensor_version_array[0] = self._sensor_version
 
     def set_external_torque(self, name: str, torque_Nm: float) -> None:
         self.joint_cfg[self._joint_index[name], dyn.JC_TAU_EXT] = torque_Nm

@@ -27,6 +27,10 @@ Timing: each byte costs `bits_per_byte / baud` on the wire; each reply starts a 
 reply latency (plus 2 us x return-delay register 7, plus any injected delay) after the
 request or the previous reply ends. `last_transaction` has the timeline of the last call
 and `bus_time_us` the running total, so a firmware tick can be charged for its traffic.
+
+`mirror` (`bus_mirror.BusMirror`) publishes, as numpy arrays, what a compiled harness
+needs to answer the firmware's per-tick sensor SYNC_READ and PWM SYNC_WRITE exactly as
+`transact` would; the bus keeps it up to date whatever path changes its state.
 """
 
 from __future__ import annotations
@@ -41,8 +45,9 @@ import numpy as np
 
 from . import control_table as ct
 from . import feetech as ft
-from .dynamics import K_SUPPLY, S_DUTY, S_MEAN_CURRENT, S_TEMPERATURE, njit
-from .plant import BoardPlant
+from .bus_mirror import NOBODY, PYTHON, BusMirror
+from .dynamics import K_SUPPLY, S_DUTY, S_MEAN_CURRENT, S_TEMPERATURE, njit, sense
+from .plant import BoardPlant, Readout
 
 _PRESENT_SIZE = ct.PRESENT_END - ct.PRESENT_FIRST
 
@@ -201,28 +206,50 @@ class ServoBus:
         ]
         for servo in self._servos:
             servo.saved = bytearray(servo.table)
+        self.mirror = BusMirror(len(self._servos), _PRESENT_SIZE)
+        self.mirror.byte_us[0] = self.byte_time_us
         self._by_id: dict[int, _Servo] = {}  # the hearing servo of each ID
         self._shared_ids: dict[int, list[_Servo]] = {}  # IDs that several hearing servos have
         self._profiled: list[_Servo] = []  # servos whose goal moves along a speed profile
         self.faults = FaultInjector(self, fault_seed)
         self._any_fault = False
-        self.bus_time_us = 0.0
-        self.last_transaction = Transaction(0, 0, 0.0, [])
+        self._last_transaction = Transaction(0, 0, 0.0, [])
+        self._fast_seen = 0  # mirror.fast_serial when _last_transaction was current
         self._volts_tenths = -1
+        self._supply_seen = math.nan  # mirror.supply_seen, as a Python float
         n = len(self._servos)
         self._present_step = -1
         self._present_block = b""
         self._present_rows = np.zeros((n, _PRESENT_SIZE), dtype=np.uint8)
-        self._overload_fraction = np.zeros(n)  # register 36 as a duty fraction
-        self._protection_time_s = np.zeros(n)  # register 35
-        self._overload_time_s = np.zeros(n)
-        self._overload_latched = np.zeros(n, dtype=np.bool_)
-        self._max_temperature_C = np.zeros(n)
-        self._overheated = np.zeros(n, dtype=np.bool_)
-        self._overcurrent_A = np.zeros(n)  # register 28 in A, inf while its protection is off
-        self._overcurrent_time_s = np.zeros(n)  # register 38
-        self._overcurrent_timer_s = np.zeros(n)
-        self._overcurrent_latched = np.zeros(n, dtype=np.bool_)
+        encoder = plant.params.encoder
+        self._noise_free = not encoder.noise_counts > 0.0
+        self._moving_threshold = float(encoder.moving_threshold_counts_per_s)
+        # noise (none), position, speed and moving: the sensing kernel's work arrays
+        self._sensed = (
+            np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+            np.zeros(n, dtype=np.bool_),
+        )  # fmt: skip
+        mirror = self.mirror
+        mirror.plant_version = plant.sensor_version_array
+        mirror.consts, mirror.supply_index = plant.consts, K_SUPPLY
+        mirror.duty = plant.duty_command
+        mirror.tables = [servo.table for servo in self._servos]
+        mirror.present_rows = self._present_rows
+        # The protections' settings and timers, one column each, and their flags: two
+        # arrays, so that the per-step scan is a call with few arguments (numba's dispatch
+        # costs per argument); the names are views of their columns.
+        self._limits = np.zeros((n, 7))
+        self._flags = np.zeros((n, 3), dtype=np.bool_)
+        (
+            self._overload_fraction,  # register 36 as a duty fraction
+            self._protection_time_s,  # register 35
+            self._overload_time_s,
+            self._max_temperature_C,
+            self._overcurrent_A,  # register 28 in A, inf while its protection is off
+            self._overcurrent_time_s,  # register 38
+            self._overcurrent_timer_s,
+        ) = self._limits.T
+        self._overload_latched, self._overheated, self._overcurrent_latched = self._flags.T
         self._sample_supply()
         for servo in self._servos:
             self._servo_settings_changed(servo)
@@ -239,6 +266,7 @@ class ServoBus:
     def baud(self, baud: int) -> None:
         """The master's baud rate; servos set to another rate (register 6) stop hearing it."""
         self._baud = baud
+        self.mirror.byte_us[0] = self.byte_time_us
         for servo in self._servos:
             self._servo_settings_changed(servo)
         self._reindex()
@@ -247,12 +275,32 @@ class ServoBus:
     def byte_time_us(self) -> float:
         return self._bits_per_byte * 1e6 / self._baud
 
+    @property
+    def bus_time_us(self) -> float:
+        """Running total of bus time (also of the transactions a fast path answered)."""
+        return float(self.mirror.bus_time_us[0])
+
+    @property
+    def last_transaction(self) -> Transaction:
+        """Timeline of the last transaction, here or on the fast path."""
+        serial = int(self.mirror.fast_serial[0])
+        if serial != self._fast_seen:
+            self._fast_seen = serial
+            self._last_transaction = Transaction(*self.mirror.last_transaction())
+        return self._last_transaction
+
     def table(self, servo_id: int) -> bytes:
         """A copy of the control table of the servo wired as `servo_id`, present values fresh."""
         servo = self._servo_by_wiring_id(servo_id)
         self._sample_supply()
         self._refresh_present(servo)
         return bytes(servo.table)
+
+    def refresh_present_block(self) -> None:
+        """Encode the present values of every servo for this plant state (what a sensor
+        SYNC_READ does first when the plant has moved); `mirror.present_rows` holds them."""
+        if self._present_step != self.plant.sensor_version:
+            self._encode_present()
 
     def reply_delay_us(self, servo_id: int) -> float:
         """Time from the end of a request to the first byte of this servo's (current ID) reply."""
@@ -268,13 +316,7 @@ class ServoBus:
         """Run the servos' protections on the new plant state; call after each plant step."""
         plant = self.plant
         self._sample_supply()
-        changed = _scan_protections(
-            plant.servo_state, S_DUTY, S_TEMPERATURE, S_MEAN_CURRENT, dt_s,
-            self._overload_fraction, self._protection_time_s, self._overload_time_s,
-            self._overload_latched, self._max_temperature_C, self._overheated,
-            self._overcurrent_A, self._overcurrent_time_s, self._overcurrent_timer_s,
-            self._overcurrent_latched,
-        )  # fmt: skip
+        changed = _scan_packed_protections(plant.servo_state, self._limits, self._flags, dt_s)
         if changed:
             for servo in self._servos:
                 i = servo.index
@@ -345,8 +387,9 @@ class ServoBus:
             if reply_timeout_us is not None and received < expected:
                 now = max(now, request_end + reply_timeout_us)
         now += (len(request) - consumed) * byte_us
-        self.last_transaction = Transaction(len(request), len(out), now, timeline)
-        self.bus_time_us += now
+        self._last_transaction = Transaction(len(request), len(out), now, timeline)
+        self._fast_seen = int(self.mirror.fast_serial[0])
+        self.mirror.bus_time_us[0] += now
         return bytes(out)
 
     def _listening(self, servo_id: int) -> _Servo | None:
@@ -447,6 +490,8 @@ class ServoBus:
             rng = self.faults.rng
             if f.drop_count > 0:
                 f.drop_count -= 1
+                if not f.drop_count:
+                    self._publish_routes()
                 return []
             if f.drop_probability and rng.random() < f.drop_probability:
                 return []
@@ -454,6 +499,8 @@ class ServoBus:
                 f.corrupt_probability and rng.random() < f.corrupt_probability
             ):
                 f.corrupt_count = max(0, f.corrupt_count - 1)
+                if not f.corrupt_count:
+                    self._publish_routes()
                 frame = frame[:-1] + bytes(((frame[-1] + 1) & 0xFF,))
         return [(servo, frame)]
 
@@ -620,6 +667,7 @@ class ServoBus:
             )
             servo.has_offset = offset != 0
             servo.present_step = -1
+            self._publish_routes()
         elif value in (ct.TORQUE_OFF, ct.TORQUE_ON, ct.TORQUE_DAMPING):
             servo.table[ct.TORQUE_ENABLE] = value
 
@@ -644,10 +692,16 @@ class ServoBus:
 
     def _apply_drive(self, servo: _Servo) -> None:
         """Tell the plant what this servo's motor does, from its control table."""
+        was_direct = servo.pwm_direct
+        servo.pwm_direct = False
+        self._drive_servo(servo)
+        if servo.pwm_direct != was_direct:
+            self._publish_routes()
+
+    def _drive_servo(self, servo: _Servo) -> None:
         table = servo.table
         plant = self.plant
         wid = servo.wiring_id
-        servo.pwm_direct = False
         if servo in self._profiled:
             self._profiled.remove(servo)
         if servo.faults.disconnected:
@@ -742,6 +796,7 @@ class ServoBus:
         if not table[ct.MIN_VOLTAGE] <= self._volts_tenths <= table[ct.MAX_VOLTAGE]:
             bits |= ft.ERR_VOLTAGE
         servo.error_bits = bits
+        self.mirror.error_bits[servo.index] = bits
         table[ct.STATUS] = bits  # register 65 and the replies' error byte agree at once
 
     def _refresh_present(self, servo: _Servo) -> None:
@@ -765,19 +820,33 @@ class ServoBus:
         servo.present_step = step
 
     def _encode_present(self) -> None:
-        r = self.plant.readout()
+        plant = self.plant
+        if self._noise_free:  # the readout is a pure function of the state: one kernel
+            _sense_present_rows(
+                plant.servo_state, plant.servo_cfg, plant.joint_of, plant.joint_state,
+                plant.consts, *self._sensed,
+                self._moving_threshold, self._volts_tenths, ct.CURRENT_UNIT_A, self._present_rows,
+            )  # fmt: skip
+        else:  # the readout draws the noise of this state: it must be the plant's
+            self._encode_readout(plant.readout())
+        self._present_block = self._present_rows.tobytes()
+        self._present_step = plant.sensor_version
+        self.mirror.present_version[0] = self._present_step
+
+    def _encode_readout(self, r: Readout) -> None:
         _encode_present_rows(
             r.position_counts, r.speed_counts_per_s, r.duty, r.current_A, r.temperature_C, r.moving,
             self._volts_tenths, ct.CURRENT_UNIT_A, self._present_rows,
         )  # fmt: skip
-        self._present_block = self._present_rows.tobytes()
-        self._present_step = self.plant.sensor_version
 
     # Bookkeeping -------------------------------------------------------------------------------
 
     def _sample_supply(self) -> None:
         """Supply voltage in register units (0.1 V), read when the servos would measure it."""
-        volts = round(float(self.plant.consts[K_SUPPLY]) * 10.0)
+        supply = float(self.plant.consts[K_SUPPLY])
+        if supply != self._supply_seen:
+            self._supply_seen = self.mirror.supply_seen[0] = supply
+        volts = round(supply * 10.0)
         if volts != self._volts_tenths:
             self._volts_tenths = volts
             for servo in self._servos:
@@ -810,10 +879,13 @@ class ServoBus:
         )
         self._overcurrent_time_s[i] = 0.01 * table[ct.OVERCURRENT_TIME]
         self._max_temperature_C[servo.index] = table[ct.MAX_TEMPERATURE]
+        self.mirror.delay_us[i] = servo.delay_us
         self._update_error_bits(servo)
+        self._publish_routes()
 
     def _faults_changed(self) -> None:
         self._any_fault = any(s.faults != ServoFaults() for s in self._servos)
+        self.mirror.any_fault[0] = self._any_fault
         for servo in self._servos:
             self._servo_settings_changed(servo)
             servo.present_step = -1  # register 65 shows forced error bits at once
@@ -827,6 +899,23 @@ class ServoBus:
                 groups.setdefault(servo.table[ct.ID], []).append(servo)
         self._by_id = {servo_id: group[0] for servo_id, group in groups.items()}
         self._shared_ids = {servo_id: g for servo_id, g in groups.items() if len(g) > 1}
+        self._publish_routes()
+
+    def _publish_routes(self) -> None:
+        """Which servo a fast path may answer for, by ID (see `bus_mirror`): a sensor read
+        for a hearing servo without a position offset whose replies are neither dropped nor
+        corrupted (those draw on the fault generator), a PWM write for one in PWM drive."""
+        read, write = self.mirror.read_route, self.mirror.write_route
+        read.fill(NOBODY)
+        write.fill(NOBODY)
+        for servo_id, servo in self._by_id.items():
+            if servo.hears:
+                f = servo.faults
+                lossy = f.drop_count or f.drop_probability or f.corrupt_count or (
+                    f.corrupt_probability
+                )
+                read[servo_id] = PYTHON if servo.has_offset or lossy else servo.index
+                write[servo_id] = servo.index if servo.pwm_direct else PYTHON
 
 
 @njit(cache=True, nogil=True)
@@ -853,6 +942,21 @@ def _encode_present_rows(
         m = min(abs(c), 0x7FFF) | (0x8000 if c < 0 else 0)
         rows[i, 13] = m & 0xFF
         rows[i, 14] = m >> 8
+
+
+@njit(cache=True, nogil=True)
+def _sense_present_rows(
+    servo_state, servo_cfg, joint_of, joint_state, consts, noise, position, speed, moving,
+    moving_threshold, volts_tenths, current_unit, rows,
+):  # fmt: skip
+    """`BoardPlant.readout` without noise, encoded by `_encode_present_rows`, in one call."""
+    sense(servo_state, servo_cfg, joint_of, joint_state, consts, noise, position, speed)
+    for i in range(moving.shape[0]):
+        moving[i] = abs(speed[i]) >= moving_threshold
+    _encode_present_rows(
+        position, speed, servo_state[:, S_DUTY], servo_state[:, S_MEAN_CURRENT],
+        servo_state[:, S_TEMPERATURE], moving, volts_tenths, current_unit, rows,
+    )  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
@@ -903,6 +1007,17 @@ def _scan_protections(
             overheated[i] = hot
             changed = True
     return changed
+
+
+@njit(cache=True, nogil=True)
+def _scan_packed_protections(state, limits, flags, dt):
+    """`_scan_protections` on the bus's packed arrays (columns in the order of their
+    names in `ServoBus.__init__`)."""
+    return _scan_protections(
+        state, S_DUTY, S_TEMPERATURE, S_MEAN_CURRENT, dt,
+        limits[:, 0], limits[:, 1], limits[:, 2], flags[:, 0], limits[:, 3], flags[:, 1],
+        limits[:, 4], limits[:, 5], limits[:, 6], flags[:, 2],
+    )  # fmt: skip
 
 
 def _collide(replies: list[tuple[_Servo, bytes]]) -> list[tuple[_Servo, bytes]]:
