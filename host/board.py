@@ -58,6 +58,13 @@ NON_BLOCKING_FAULTS = int(m.JointFault.COMMAND_TIMEOUT)
 SENT_TARGETS_KEPT = 256  # joints of recent JOINT_TARGETS frames, to name one in an ERROR
 # "At target" of a move: the firmware's own band of 3 encoder counts (1 mm on a lift).
 DEFAULT_TOLERANCE = {REVOLUTE: f"{units.AT_TARGET_COUNTS}c", PRISMATIC: "1mm"}
+# A joint whose motors do not counter-drive each other (a lone servo) cannot hold that
+# band: its link floats in the 0.95 deg (11-count) gear gap, and it stops where its P slope
+# gives less than the gear train's breakaway friction (70 PWM +-10 %): 77 / 10 PWM per
+# count on the board's PID, 77 / 8 in the servo's own position loop. Simulated: up to 7.0
+# counts off on each wrist joint (48 moves), 8.0 on the head; stiffer slopes, an integral
+# term or dither make the joint hunt across the gap instead (host/README.md).
+LONE_SERVO_TOLERANCE_COUNTS = {m.JointMode.PWM_PID: 8, m.JointMode.SERVO_POSITION: 10}
 HOME_TIMEOUT_S = 60.0
 LIFT_POLL_S = 0.25  # LIFT_STATUS comes on each change; polled this often meanwhile
 
@@ -601,10 +608,17 @@ class Board:
 
     # -- moves ----------------------------------------------------------------------------
     def default_tolerance(self, joint: JointKey) -> float:
-        """The firmware's "at target" band of the joint, in rad or m."""
+        """The band a move of the joint can reach, in rad or m: the firmware's "at
+        target" band for a counter-driven joint (and 1 mm on a lift), the wider band of a
+        lone servo's gear gap and friction otherwise (LONE_SERVO_TOLERANCE_COUNTS)."""
         info = self.joint(joint)
-        ratio = float(self.joint_config(info.index).ratio)
-        return parse_position(DEFAULT_TOLERANCE[info.kind], info.kind, ratio)
+        config = self.joint_config(info.index)
+        ratio = float(config.ratio)
+        text = DEFAULT_TOLERANCE[info.kind]
+        lone = LONE_SERVO_TOLERANCE_COUNTS.get(config.mode)
+        if info.kind == REVOLUTE and lone is not None and not config.counter_drive_enable:
+            text = f"{lone}c"
+        return parse_position(text, info.kind, ratio)
 
     def move_timeout(self, targets: Mapping[JointKey, float]) -> float:
         """Twice the time the slowest joint's trapezoid needs from where it is (its v_r

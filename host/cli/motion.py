@@ -135,7 +135,8 @@ def _add_target_command(
         "--tolerance",
         metavar="TOL",
         help=f"settled when |error| <= TOL (default {DEFAULT_TOLERANCE[REVOLUTE]}: the "
-        f"board's own band; {DEFAULT_TOLERANCE[PRISMATIC]} for prismatic joints)",
+        f"board's own band; a lone servo's gear-gap band; {DEFAULT_TOLERANCE[PRISMATIC]} "
+        "for prismatic joints)",
     )
     sub.add_argument(
         "--timeout",
