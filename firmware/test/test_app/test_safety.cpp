@@ -378,6 +378,37 @@ TEST_CASE("start-up: a servo that fails its probe but hears the bus is left at P
   CHECK(rig.bus.broadcast_torque_off == 1);
 }
 
+TEST_CASE("CLEAR_FAULT: a servo that fails its probe again is left at PWM 0, torque off") {
+  Rig rig;
+  rig.bus[9].mute = true;    // elbow, coupled: hears writes, never replies
+  rig.bus[13].mute = true;   // wrist_pitch, alone
+  app::Board& b = rig.make();
+  REQUIRE((b.joint_fault(1) & jf::kServoTimeout) != 0);
+  REQUIRE((b.joint_fault(3) & jf::kServoTimeout) != 0);
+  // Since start-up something switched them on (a tool on the bus, a servo's own reset).
+  rig.bus[9].set_output(true, 250);
+  rig.bus[13].set_output(true, -250);
+  rig.ticks(2);
+  const uint32_t broadcasts = rig.bus.broadcast_torque_off;
+  auto out = rig.send(proto::ClearFault{0xFF});
+  CHECK(fake::error_code(out) == ErrorCode::kFaultActive);
+  // Both probed (the first failure does not stop the second), both told to go limp.
+  for (int id : {9, 13}) {
+    CHECK(rig.bus[id].torque() == 0);
+    CHECK(rig.bus[id].pwm() == 0);
+  }
+  // No broadcast: it would switch off joints that are running.
+  CHECK(rig.bus.broadcast_torque_off == broadcasts);
+  CHECK((b.joint_fault(1) & jf::kServoTimeout) != 0);
+  CHECK((b.joint_fault(3) & jf::kServoTimeout) != 0);
+  // Back on the bus: the next CLEAR_FAULT finds them and clears.
+  rig.bus[9].mute = false;
+  rig.bus[13].mute = false;
+  CHECK(fake::is_ack(rig.send(proto::ClearFault{0xFF}), MsgId::kClearFault));
+  CHECK(b.joint_fault(1) == 0);
+  CHECK(b.joint_fault(3) == 0);
+}
+
 TEST_CASE("a torque off a servo misses is written and read back on later ticks until it takes") {
   Rig rig;
   app::Board& b = rig.make_unwatched();

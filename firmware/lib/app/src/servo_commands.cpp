@@ -130,16 +130,18 @@ void ServoJoints::on_estop(const proto::Header& h) {
 void ServoJoints::on_clear_fault(const proto::Header& h, const proto::ClearFault& m) {
   uint8_t joints = 0;
   if (!resolve_mask(m.joint_mask, joints)) return host_.error(h, ErrorCode::kBadJoint, 0);
-  // A servo that failed its probe is probed again; while one is still missing its
-  // joint keeps the fault, and then nothing is cleared.
+  // Every servo of the masked joints that failed its probe is probed again (one still
+  // failing goes limp, as at start-up, but without the start-up's broadcast: other
+  // joints may be running); while one is still missing, nothing is cleared.
+  bool missing = false;
   for (uint8_t j = 0; j < table_.count; ++j) {
     if (!has(joints, j)) continue;
     for (uint8_t k = 0; k < motors(j); ++k) {
       ServoRun& s = servos_.at(static_cast<uint8_t>(first_[j] + k));
-      if (!s.present) s.present = servos_.probe(s);
-      if (!s.present) return host_.error(h, ErrorCode::kFaultActive, 0);
+      if (!s.present && !servos_.reprobe(s)) missing = true;
     }
   }
+  if (missing) return host_.error(h, ErrorCode::kFaultActive, 0);
   bool estop_left = false;
   for (uint8_t j = 0; j < table_.count; ++j) {
     if (has(joints, j)) {

@@ -65,10 +65,7 @@ void ServoSet::rebuild(bool probe_all, uint8_t (&first)[kMaxJoints]) {
       s.mode = c.mode;
       s.raw = -1;
       if (!probe_all && keep_state(s, n_old)) continue;
-      s.present = probe(s);
-      // A servo that fails its probe may still hear the bus and hold the torque and duty
-      // it had: it is never written again, so it goes limp now.
-      if (!s.present) make_limp(s.id);
+      s.present = reprobe(s);
     }
   }
   n_ = n;
@@ -105,6 +102,14 @@ bool ServoSet::probe(ServoRun& s) {
   bus_end(t0);
   s.probe_status = static_cast<uint8_t>(st);
   return st == BusStatus::Ok;
+}
+
+bool ServoSet::reprobe(ServoRun& s) {
+  s.present = probe(s);
+  // A servo that fails its probe may still hear the bus and hold the torque and duty it
+  // had: it is never written again, so it goes limp now.
+  if (!s.present) make_limp(s.id);
+  return s.present;
 }
 
 void ServoSet::make_limp(uint8_t id) {

@@ -53,6 +53,9 @@ class ServoSet {
   // is told PWM 0 and torque off (read back, a bounded number of rounds).
   void rebuild(bool probe_all, uint8_t (&first)[kMaxJoints]);
   bool probe(ServoRun& s);
+  // CLEAR_FAULT's probe of a missing servo: on failure it is told PWM 0 and torque off
+  // (read back, as at start-up), since it may hear the bus and is never written again.
+  bool reprobe(ServoRun& s);
 
   // One SYNC_READ of every present servo's position; logs servos dropping out and back.
   void read_positions();
