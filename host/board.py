@@ -506,6 +506,13 @@ class Board:
                 out[motor.servo_id] = info
         return out
 
+    def link_stats(self) -> Message:
+        """The board's LINK_STATS: host frames by outcome (this request counted), sequence
+        gaps, refused commands, frames sent and dropped, watchdog trips, and each servo's
+        bus counters (requests, timeouts, damaged replies, error replies and bits)."""
+        self.check_reset()
+        return self.link.request(m.GetLinkStats(), "link_stats")
+
     # -- telemetry ------------------------------------------------------------------------
     def set_telemetry(self, divider: int, health_period_s: float = 0.0) -> None:
         """TELEMETRY every `divider`-th tick (0: off), SERVO_HEALTH every period (0: off)."""

@@ -109,3 +109,66 @@ def status_text(
             render(HEADERS, joint_rows(states, health, servo_joints)),
         )
     )
+
+
+# LINK_STATS: the decoder's rejection reasons, in the schema's order.
+REJECT_REASONS = (
+    "crc_mismatch",
+    "frame_overrun",
+    "bad_cobs",
+    "short_frame",
+    "bad_version",
+    "unknown_message",
+    "wrong_direction",
+    "bad_length",
+    "bad_value",
+)
+LINK_HEADERS = (
+    "frames accepted", "rejected", "seq gaps", "refused", "sent", "dropped", "watchdog trips",
+)  # fmt: skip
+BUS_HEADERS = (
+    "servo", "joint", "requests", "timeouts", "checksum", "malformed", "error replies",
+    "error bits",
+)  # fmt: skip
+
+
+def rejected_text(stats: Message) -> str:
+    """The non-zero rejection counts by reason, or "none"."""
+    counts = [(reason, getattr(stats, reason)) for reason in REJECT_REASONS]
+    return ", ".join(f"{reason} {n}" for reason, n in counts if n) or "none"
+
+
+def link_text(stats: Message, servo_joints: Mapping[int, JointInfo]) -> str:
+    """The board's host-link counters since boot, then one row of bus counters per servo
+    (error bits: those of its last intact reply)."""
+    rejected = sum(getattr(stats, reason) for reason in REJECT_REASONS)
+    link = [
+        str(stats.frames_ok),
+        str(rejected),
+        str(stats.seq_gaps),
+        str(stats.commands_refused),
+        str(stats.frames_sent),
+        str(stats.frames_dropped),
+        str(stats.watchdog_trips),
+    ]
+    servos = [
+        [
+            str(s.servo_id),
+            servo_joints[s.servo_id].name if s.servo_id in servo_joints else "-",
+            str(s.requests),
+            str(s.timeouts),
+            str(s.checksum_errors),
+            str(s.malformed),
+            str(s.error_replies),
+            ",".join(flag_names(s.error_bits, m.ServoError)) or "-",
+        ]
+        for s in stats.servos
+    ]
+    parts = [
+        "host link (since boot):",
+        render(LINK_HEADERS, [link]),
+        f"rejected by reason: {rejected_text(stats)}",
+    ]
+    if servos:
+        parts += ["servo bus (since boot):", render(BUS_HEADERS, servos)]
+    return "\n".join(parts)

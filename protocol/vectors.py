@@ -359,6 +359,52 @@ def drive_and_lift_samples() -> list[Sample]:
     ]
 
 
+def link_stats_samples() -> list[Sample]:
+    """GET_LINK_STATS and LINK_STATS."""
+    link = {
+        "frames_ok": 1200,
+        "crc_mismatch": 3,
+        "frame_overrun": 1,
+        "bad_cobs": 2,
+        "short_frame": 4,
+        "bad_version": 0,
+        "unknown_message": 5,
+        "wrong_direction": 6,
+        "bad_length": 7,
+        "bad_value": 8,
+        "seq_gaps": 9,
+        "commands_refused": 10,
+        "frames_sent": 0xFFFFFFFF,
+        "frames_dropped": 0,
+        "watchdog_trips": 2,
+    }
+    servos = [
+        {
+            "servo_id": 4,
+            "requests": 100000,
+            "timeouts": 12,
+            "checksum_errors": 1,
+            "malformed": 0,
+            "error_replies": 0,
+            "error_bits": 0,
+        },
+        {
+            "servo_id": 253,
+            "requests": 0x01020304,
+            "timeouts": 0xFFFFFFFF,
+            "checksum_errors": 65536,
+            "malformed": 3,
+            "error_replies": 7,
+            "error_bits": 0b100100,
+        },
+    ]
+    return [
+        ("get_link_stats", 40, {}, "get_link_stats"),
+        ("link_stats", 41, {**link, "servos": servos}, "link_stats"),
+        ("link_stats_no_servos", 42, {**link, "servos": []}, "link_stats"),
+    ]
+
+
 def sample_messages(codec: Codec) -> list[Sample]:
     """(vector name, seq, plain fields, message name) for the canonical frames, in order."""
     return [
@@ -368,6 +414,7 @@ def sample_messages(codec: Codec) -> list[Sample]:
         *config_samples(),
         *telemetry_samples(),
         *drive_and_lift_samples(),
+        *link_stats_samples(),
     ]
 
 

@@ -45,7 +45,7 @@ def cmd_ports(args: argparse.Namespace) -> int:
 def cmd_info(args: argparse.Namespace) -> int:
     from aharobot.protocol import default_codec
 
-    from ..status_table import config_text, render, timing_text
+    from ..status_table import config_text, link_text, render, timing_text
     from ..units import format_position
 
     with open_board(args) as board:
@@ -79,6 +79,8 @@ def cmd_info(args: argparse.Namespace) -> int:
             )
         print()
         print(render(("#", "joint", "kind", "mode", "servos", "limits"), rows))
+        print()
+        print(link_text(board.link_stats(), board.servo_joints()))
     return EXIT_OK
 
 
@@ -91,7 +93,7 @@ def _collector(health: dict) -> Callable:
 
 
 def cmd_status(args: argparse.Namespace) -> int:
-    from ..status_table import status_text
+    from ..status_table import link_text, status_text
 
     with open_board(args) as board:
         servo_joints = board.servo_joints()
@@ -106,6 +108,8 @@ def cmd_status(args: argparse.Namespace) -> int:
                 telemetry = board.next_telemetry(stream, on_other=collect)
         states = board.joint_states(telemetry)
         print(status_text(board.info, telemetry, states, health, servo_joints))
+        print()
+        print(link_text(board.link_stats(), servo_joints))
     return EXIT_OK
 
 
@@ -157,7 +161,9 @@ def register(commands: Commands) -> None:
         "show the board's identity, joints and limits",
         "Handshake (schema check), then role, name, firmware, boot id, tick period, where\n"
         "the configuration came from (stored or role defaults), the board's tick time, bus\n"
-        "time and overruns, and for each joint its kind, mode, servo ids and position limits.",
+        "time and overruns, for each joint its kind, mode, servo ids and position limits,\n"
+        "then the link counters (host frames accepted, rejected by reason, sequence gaps,\n"
+        "refused commands, watchdog trips) and each servo's bus counters.",
         "  aha info --port /dev/ttyUSB0",
         cmd_info,
     )
@@ -166,7 +172,9 @@ def register(commands: Commands) -> None:
         "print a table of the joints",
         "One telemetry snapshot: board status bits, tick time, bus time and overruns, then\n"
         "per joint position, target, error, motor PWM, the hottest servo's temperature,\n"
-        "the lowest voltage, state and latched faults.",
+        "the lowest voltage, state and latched faults; then the link counters (host frames\n"
+        "accepted, rejected by reason, sequence gaps, refused commands, watchdog trips) and\n"
+        "each servo's bus counters (requests, timeouts, damaged replies, error bits).",
         "  aha status --port /dev/ttyUSB0",
         cmd_status,
     )

@@ -112,6 +112,8 @@ void Board::on_board_message(const proto::Header& h, const proto::Message& m) {
       servo_.set_health_reads(telemetry_.health_on());
       return host_.ack(h);
     }
+    case proto::MsgId::kGetLinkStats:
+      return telemetry_.send_link_stats(watchdog_.trips(), servo_.servos());
     case proto::MsgId::kSaveConfig:
       if (!config_.save(servo_.table(), role_)) return host_.error(h, ErrorCode::kStorageFailed);
       return host_.ack(h);

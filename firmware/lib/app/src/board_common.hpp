@@ -19,6 +19,11 @@ constexpr float kCountsPerRad = static_cast<float>(proto::kCountsPerTurn) / (2.0
 
 inline float clampf(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
+// A counter that stops at its maximum instead of wrapping back to small numbers.
+inline void count_up(uint32_t& c) {
+  if (c != 0xFFFFFFFFu) ++c;
+}
+
 inline uint16_t saturate16(uint32_t v) {
   return v > 0xFFFFu ? uint16_t{0xFFFF} : static_cast<uint16_t>(v);
 }

@@ -26,12 +26,16 @@ class HostLink {
     ~Handler() = default;
   };
 
+  // Every counter saturates at 0xFFFFFFFF (a host sending garbage at full speed would
+  // wrap a decoder's 32-bit counter within a day).
   struct Counters {
     uint32_t frames_ok;        // frames decoded and validated
     uint32_t frames_rejected;  // frames refused by the decoder
     uint32_t commands_refused; // valid frames refused by the board (ERROR 32+)
     uint32_t frames_sent;
     uint32_t frames_dropped;   // the HostSink refused them
+    uint32_t seq_gaps;         // accepted frames whose seq is not the previous one's + 1
+    proto::Counters rejected;  // frames_ok and the rejections by reason, as the decoder's
   };
 
   explicit HostLink(HostSink& sink);
@@ -55,12 +59,16 @@ class HostLink {
 
  private:
   void finish(size_t n);
+  void note_accepted(const proto::Header& h);
+  void note_rejected(proto::ErrorCode code);
 
   HostSink& sink_;
   proto::FrameDecoder decoder_;
   Counters counters_;
   uint32_t tick_;
   uint16_t seq_;
+  uint16_t last_rx_seq_;
+  bool rx_seq_known_;
   uint8_t tx_[proto::kMaxWireBytes];
 };
 

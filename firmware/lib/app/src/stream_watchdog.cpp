@@ -2,6 +2,8 @@
 
 #include <string.h>
 
+#include "board_common.hpp"
+
 namespace aha {
 namespace app {
 
@@ -63,7 +65,7 @@ void StreamWatchdog::check(uint32_t now_us, JointGroup& group) {
   }
   if (stopped == 0) return;
   tripped_ = true;
-  ++trips_;
+  count_up(trips_);  // at most one per watchdog time: never reaches the top in practice
   Text t;
   t.s("command watchdog: no targets for ").u((now_us - last_stream_us_) / 1000u).s(" ms; ")
       .u(stopped).s(action == WatchdogAction::kHold ? " joint(s) stop and hold"

@@ -67,5 +67,41 @@ void TelemetrySender::send_health(uint32_t now_us, const ServoSet& servos) {
   host_.send(m);
 }
 
+void TelemetrySender::send_link_stats(uint32_t watchdog_trips, const ServoSet& servos) {
+  const HostLink::Counters& c = host_.counters();
+  const proto::Counters& r = c.rejected;
+  proto::LinkStats m;
+  m.frames_ok = c.frames_ok;
+  m.crc_mismatch = r.crc_mismatch;
+  m.frame_overrun = r.frame_overrun;
+  m.bad_cobs = r.bad_cobs;
+  m.short_frame = r.short_frame;
+  m.bad_version = r.bad_version;
+  m.unknown_message = r.unknown_message;
+  m.wrong_direction = r.wrong_direction;
+  m.bad_length = r.bad_length;
+  m.bad_value = r.bad_value;
+  m.seq_gaps = c.seq_gaps;
+  m.commands_refused = c.commands_refused;
+  // This frame is not counted yet: the host sees what was sent before it.
+  m.frames_sent = c.frames_sent;
+  m.frames_dropped = c.frames_dropped;
+  m.watchdog_trips = watchdog_trips;
+  m.servos_count = servos.count();
+  for (uint8_t k = 0; k < servos.count(); ++k) {
+    proto::ServoBusStats& o = m.servos[k];
+    const uint8_t id = servos.at(k).id;
+    const servo::ServoCounters* s = servos.bus().counters(id);
+    o.servo_id = id;
+    o.requests = s != nullptr ? s->requests : 0u;
+    o.timeouts = s != nullptr ? s->timeouts : 0u;
+    o.checksum_errors = s != nullptr ? s->checksum_errors : 0u;
+    o.malformed = s != nullptr ? s->truncated + s->length_errors + s->wrong_id : 0u;
+    o.error_replies = s != nullptr ? s->error_replies : 0u;
+    o.error_bits = s != nullptr ? s->last_error_bits : uint8_t{0};
+  }
+  host_.send(m);
+}
+
 }  // namespace app
 }  // namespace aha

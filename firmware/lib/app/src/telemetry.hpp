@@ -30,6 +30,9 @@ class TelemetrySender {
   void send_telemetry(uint32_t tick, uint32_t now_us, uint16_t status, JointGroup* const* groups,
                       uint8_t n_groups, const ServoSet& servos, const TickTiming& timing);
   void send_health(uint32_t now_us, const ServoSet& servos);
+  // LINK_STATS, the answer to GET_LINK_STATS: the host link's counters and each board
+  // servo's bus counters, in the order of TELEMETRY.motors.
+  void send_link_stats(uint32_t watchdog_trips, const ServoSet& servos);
 
  private:
   HostLink& host_;

@@ -12,7 +12,7 @@ namespace proto {
 
 constexpr uint8_t kProtocolVersion = 1;
 // First 4 bytes of SHA-256 over the parsed schema; reported in INFO.
-constexpr uint32_t kSchemaHash = 0x7c4d705bu;
+constexpr uint32_t kSchemaHash = 0x3fcf2979u;
 // Header: version u8, message id u8, sequence u16 LE.
 constexpr size_t kHeaderBytes = 4;
 constexpr size_t kCrcBytes = 4;     // CRC-32/ISO-HDLC of header + payload, LE
@@ -490,6 +490,8 @@ enum class MsgId : uint8_t {
   kRestoreDefaults = 0x23,
   kTelemetry = 0x30,
   kServoHealth = 0x31,
+  kGetLinkStats = 0x32,
+  kLinkStats = 0x33,
   kLiftHome = 0x40,
   kGetLiftStatus = 0x41,
   kLiftStatus = 0x42,
@@ -677,6 +679,38 @@ struct LiftAxis {
         && v.enumeration(EnumInfo<LiftState>{1, "state", false, false, LiftState::kUnhomed}, s.state)
         && v.number(NumInfo<float>{2, "position", -2.0f, 2.0f, false, 0.0f}, s.position)
         && v.boolean(BoolInfo{3, "switch_active", false, false}, s.switch_active);
+  }
+};
+
+// Bus counters of one servo since boot (the bus driver's; they wrap).
+struct ServoBusStats {
+  uint8_t servo_id;
+  // requests addressed to it, sync ones included
+  uint32_t requests;
+  // turns that passed with no reply
+  uint32_t timeouts;
+  // damaged replies
+  uint32_t checksum_errors;
+  // replies cut short, of an unexpected length or from another id while it was awaited
+  uint32_t malformed;
+  // intact replies with error bits set
+  uint32_t error_replies;
+  // servo_error bits. error byte of its last intact reply
+  uint8_t error_bits;
+
+  // Records of one array must differ in this field.
+  static constexpr bool kHasKey = true;
+  static constexpr uint8_t kKeyField = 0;
+  static uint8_t key(const ServoBusStats& r) { return r.servo_id; }
+  template <class V, class S>
+  static bool visit(V& v, S& s) {
+    return v.number(NumInfo<uint8_t>{0, "servo_id", 0u, 253u, false, 0u}, s.servo_id)
+        && v.number(NumInfo<uint32_t>{1, "requests", 0u, 4294967295u, false, 0u}, s.requests)
+        && v.number(NumInfo<uint32_t>{2, "timeouts", 0u, 4294967295u, false, 0u}, s.timeouts)
+        && v.number(NumInfo<uint32_t>{3, "checksum_errors", 0u, 4294967295u, false, 0u}, s.checksum_errors)
+        && v.number(NumInfo<uint32_t>{4, "malformed", 0u, 4294967295u, false, 0u}, s.malformed)
+        && v.number(NumInfo<uint32_t>{5, "error_replies", 0u, 4294967295u, false, 0u}, s.error_replies)
+        && v.number(NumInfo<uint8_t>{6, "error_bits", 0u, 255u, false, 0u}, s.error_bits);
   }
 };
 
@@ -1134,6 +1168,71 @@ struct ServoHealth {
   static uint8_t broken_rule(const ServoHealth&) { return kNoField; }
 };
 
+// Ask for LINK_STATS.
+struct GetLinkStats {
+  static constexpr MsgId kId = MsgId::kGetLinkStats;
+  static constexpr Direction kDirection = Direction::kToBoard;
+  static constexpr size_t kMinPayload = 0;
+  static constexpr size_t kMaxPayload = 0;
+
+  template <class V, class S>
+  static bool visit(V&, S&) { return true; }
+  static uint8_t broken_rule(const GetLinkStats&) { return kNoField; }
+};
+
+// The board's link and servo bus counters since boot, the answer to GET_LINK_STATS. Link counters saturate at 0xFFFFFFFF; servo counters are the bus driver's and wrap (take differences modulo 2^32; at most a few per servo per tick, so years apart). Host frames are counted as the board's decoder sees them, this request included.
+struct LinkStats {
+  static constexpr MsgId kId = MsgId::kLinkStats;
+  static constexpr Direction kDirection = Direction::kToHost;
+  static constexpr size_t kMinPayload = 61;
+  static constexpr size_t kMaxPayload = 413;
+  // host frames decoded and validated
+  uint32_t frames_ok;
+  uint32_t crc_mismatch;
+  uint32_t frame_overrun;
+  uint32_t bad_cobs;
+  uint32_t short_frame;
+  uint32_t bad_version;
+  uint32_t unknown_message;
+  uint32_t wrong_direction;
+  uint32_t bad_length;
+  // bad_text, not_finite, out_of_range, bad_enum, duplicate_key, inconsistent
+  uint32_t bad_value;
+  // accepted host frames whose sequence number did not follow the previous one's (lost or repeated frames, a new host)
+  uint32_t seq_gaps;
+  // valid frames the board refused (ERROR 32 and up)
+  uint32_t commands_refused;
+  // frames to the host
+  uint32_t frames_sent;
+  // frames to the host the USB link did not take
+  uint32_t frames_dropped;
+  // command watchdog stops
+  uint32_t watchdog_trips;
+  uint8_t servos_count;
+  ServoBusStats servos[16];
+
+  template <class V, class S>
+  static bool visit(V& v, S& s) {
+    return v.number(NumInfo<uint32_t>{0, "frames_ok", 0u, 4294967295u, false, 0u}, s.frames_ok)
+        && v.number(NumInfo<uint32_t>{1, "crc_mismatch", 0u, 4294967295u, false, 0u}, s.crc_mismatch)
+        && v.number(NumInfo<uint32_t>{2, "frame_overrun", 0u, 4294967295u, false, 0u}, s.frame_overrun)
+        && v.number(NumInfo<uint32_t>{3, "bad_cobs", 0u, 4294967295u, false, 0u}, s.bad_cobs)
+        && v.number(NumInfo<uint32_t>{4, "short_frame", 0u, 4294967295u, false, 0u}, s.short_frame)
+        && v.number(NumInfo<uint32_t>{5, "bad_version", 0u, 4294967295u, false, 0u}, s.bad_version)
+        && v.number(NumInfo<uint32_t>{6, "unknown_message", 0u, 4294967295u, false, 0u}, s.unknown_message)
+        && v.number(NumInfo<uint32_t>{7, "wrong_direction", 0u, 4294967295u, false, 0u}, s.wrong_direction)
+        && v.number(NumInfo<uint32_t>{8, "bad_length", 0u, 4294967295u, false, 0u}, s.bad_length)
+        && v.number(NumInfo<uint32_t>{9, "bad_value", 0u, 4294967295u, false, 0u}, s.bad_value)
+        && v.number(NumInfo<uint32_t>{10, "seq_gaps", 0u, 4294967295u, false, 0u}, s.seq_gaps)
+        && v.number(NumInfo<uint32_t>{11, "commands_refused", 0u, 4294967295u, false, 0u}, s.commands_refused)
+        && v.number(NumInfo<uint32_t>{12, "frames_sent", 0u, 4294967295u, false, 0u}, s.frames_sent)
+        && v.number(NumInfo<uint32_t>{13, "frames_dropped", 0u, 4294967295u, false, 0u}, s.frames_dropped)
+        && v.number(NumInfo<uint32_t>{14, "watchdog_trips", 0u, 4294967295u, false, 0u}, s.watchdog_trips)
+        && v.array(ArrayInfo{15, "servos", 0u, 16u, false}, s.servos, s.servos_count);
+  }
+  static uint8_t broken_rule(const LinkStats&) { return kNoField; }
+};
+
 // Start homing the axes in the mask; ACK, then LIFT_STATUS on every state change.
 struct LiftHome {
   static constexpr MsgId kId = MsgId::kLiftHome;
@@ -1199,6 +1298,8 @@ struct Message {
     RestoreDefaults restore_defaults;
     Telemetry telemetry;
     ServoHealth servo_health;
+    GetLinkStats get_link_stats;
+    LinkStats link_stats;
     LiftHome lift_home;
     GetLiftStatus get_lift_status;
     LiftStatus lift_status;
@@ -1247,6 +1348,10 @@ auto with_body(M& msg, F& f) -> decltype(f.unknown()) {
       return f(msg.body.telemetry);
     case MsgId::kServoHealth:
       return f(msg.body.servo_health);
+    case MsgId::kGetLinkStats:
+      return f(msg.body.get_link_stats);
+    case MsgId::kLinkStats:
+      return f(msg.body.link_stats);
     case MsgId::kLiftHome:
       return f(msg.body.lift_home);
     case MsgId::kGetLiftStatus:
@@ -1276,6 +1381,8 @@ constexpr const char* const kSaveConfigFieldNames[] = {nullptr};
 constexpr const char* const kRestoreDefaultsFieldNames[] = {nullptr};
 constexpr const char* const kTelemetryFieldNames[] = {"tick", "time_us", "status", "joints", "joints.q", "joints.q_s", "joints.v_s", "joints.q_r", "joints.u_o", "joints.status", "joints.fault", "motors", "motors.pwm", "tick_time_us", "bus_time_us", "overruns", "positions", "positions.raw"};
 constexpr const char* const kServoHealthFieldNames[] = {"servos", "servos.servo_id", "servos.temperature", "servos.voltage", "servos.load", "servos.error", "servos.comm_errors"};
+constexpr const char* const kGetLinkStatsFieldNames[] = {nullptr};
+constexpr const char* const kLinkStatsFieldNames[] = {"frames_ok", "crc_mismatch", "frame_overrun", "bad_cobs", "short_frame", "bad_version", "unknown_message", "wrong_direction", "bad_length", "bad_value", "seq_gaps", "commands_refused", "frames_sent", "frames_dropped", "watchdog_trips", "servos", "servos.servo_id", "servos.requests", "servos.timeouts", "servos.checksum_errors", "servos.malformed", "servos.error_replies", "servos.error_bits"};
 constexpr const char* const kLiftHomeFieldNames[] = {"axis_mask"};
 constexpr const char* const kGetLiftStatusFieldNames[] = {nullptr};
 constexpr const char* const kLiftStatusFieldNames[] = {"axes", "axes.axis", "axes.state", "axes.position", "axes.switch_active"};
@@ -1300,11 +1407,13 @@ constexpr MessageMeta kMessages[] = {
     {0x23, "restore_defaults", Direction::kToBoard, 0, 0, 0, kRestoreDefaultsFieldNames},
     {0x30, "telemetry", Direction::kToHost, 12, 269, 18, kTelemetryFieldNames},
     {0x31, "servo_health", Direction::kToHost, 1, 225, 7, kServoHealthFieldNames},
+    {0x32, "get_link_stats", Direction::kToBoard, 0, 0, 0, kGetLinkStatsFieldNames},
+    {0x33, "link_stats", Direction::kToHost, 61, 413, 23, kLinkStatsFieldNames},
     {0x40, "lift_home", Direction::kToBoard, 1, 1, 1, kLiftHomeFieldNames},
     {0x41, "get_lift_status", Direction::kToBoard, 0, 0, 0, kGetLiftStatusFieldNames},
     {0x42, "lift_status", Direction::kToHost, 1, 15, 5, kLiftStatusFieldNames},
 };
-constexpr size_t kMessageCount = 22;
+constexpr size_t kMessageCount = 24;
 
 constexpr const MessageMeta* find_message(uint8_t id) {
   for (const MessageMeta& meta : kMessages) {
