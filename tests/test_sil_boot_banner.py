@@ -93,3 +93,28 @@ def test_first_hello_succeeds_after_the_banner(banner: bytes, into: str) -> None
     finally:
         board.close()
         sil.close()
+
+
+def test_a_bare_hello_glued_to_garbage_is_refused_whole_and_the_next_one_answered() -> None:
+    """Without a delimiter before it, a HELLO that follows stray bytes is the tail of one
+    frame that fails its checks: the board answers ERROR and applies nothing (it does not
+    retry from later bytes, which could find a frame inside another one's payload). The
+    failed frame ended at the HELLO's own delimiter, so the next HELLO is answered."""
+    from aharobot.protocol import FrameDecoder, Rejection, default_schema, encode_frame
+    from aharobot.protocol import messages as m
+
+    sil = SilBoard.arm()
+    try:
+        schema = default_schema()
+        hello = encode_frame(m.Hello(protocol_version=schema.version, schema_hash=schema.hash), 0)
+        decoder = FrameDecoder(receiver="host")
+        decoder.feed(sil.read_host())  # the boot LOG lines
+        sil.write_host(ROM_BANNER + hello)
+        first = [e.message for e in decoder.feed(sil.read_host()) if not isinstance(e, Rejection)]
+        assert [msg.NAME for msg in first] == ["error"]
+        assert first[0].code in (m.ErrorCode.BAD_COBS, m.ErrorCode.CRC_MISMATCH)
+        sil.write_host(hello)
+        second = [e.message.NAME for e in decoder.feed(sil.read_host())]
+        assert second and second[0] == "info"
+    finally:
+        sil.close()
