@@ -1,5 +1,6 @@
 // Board application: start-up, handshake, torque, targets, telemetry, host-link errors.
 #include "../aha_test_main.hpp"
+#include "board_common.hpp"
 #include "fakes.hpp"
 
 using namespace aha;
@@ -221,6 +222,59 @@ TEST_CASE("garbage on the host link: ERROR per bad frame, nothing applied, link 
   out = rig.host.take();
   CHECK(Host::find(out, MsgId::kPong) != nullptr);
   CHECK(b.stats().frames_rejected == 4);
+}
+
+TEST_CASE("LINK_STATS: rejections by reason, sequence gaps, refusals and each servo's bus counters") {
+  Rig rig;
+  rig.bus[14].mute = true;  // wrist_roll: missing from start-up, its probe timed out
+  app::Board& b = rig.make();
+  const uint8_t noise[] = {0x05, 0x01, 0x02, 0x00};  // a COBS block cut short
+  b.on_host_bytes(noise, sizeof noise);
+  fake::Bytes f = rig.host.frame(proto::Ping{1});
+  f[2] ^= 0x01;  // message id damaged in transit
+  b.on_host_bytes(f.data(), f.size());
+  rig.send(proto::Ack{1, 2});            // wrong direction
+  rig.send(fake::torque(0x04, true));    // wrist_pitch: ACK
+  rig.host.seq = 500;                    // frames lost on the way
+  rig.send(proto::LiftHome{1});          // refused: not a lift board
+  const auto out = rig.send(proto::GetLinkStats{});
+  const proto::Message* reply = Host::find(out, MsgId::kLinkStats);
+  REQUIRE(reply != nullptr);
+  const proto::LinkStats& s = reply->body.link_stats;
+  CHECK(s.frames_ok == 3);  // SET_TORQUE, LIFT_HOME, this request
+  CHECK(s.bad_cobs == 1);
+  CHECK(s.crc_mismatch == 1);
+  CHECK(s.wrong_direction == 1);
+  CHECK(s.bad_length == 0);
+  CHECK(s.bad_value == 0);
+  CHECK(s.short_frame == 0);
+  CHECK(s.frame_overrun == 0);
+  // The first accepted frame (seq 3) starts the count; 3 -> 500 is one gap, 500 -> 501 none.
+  CHECK(s.seq_gaps == 1);
+  CHECK(s.commands_refused == 1);
+  CHECK(s.frames_dropped == 0);
+  CHECK(s.frames_sent == b.stats().frames_sent - 1);  // not counting itself
+  CHECK(s.watchdog_trips == 0);
+  REQUIRE(s.servos_count == 12);
+  for (uint8_t k = 0; k < s.servos_count; ++k) {
+    const proto::ServoBusStats& v = s.servos[k];
+    CHECK(v.servo_id == 4 + k);  // TELEMETRY.motors order
+    CHECK(v.requests > 0);
+    CHECK(v.checksum_errors == 0);
+    if (v.servo_id == 14) {
+      CHECK(v.timeouts > 0);
+    } else {
+      CHECK(v.timeouts == 0);
+    }
+  }
+}
+
+TEST_CASE("link counters stop at their maximum") {
+  uint32_t c = 0xFFFFFFFEu;
+  app::count_up(c);
+  CHECK(c == 0xFFFFFFFFu);
+  app::count_up(c);
+  CHECK(c == 0xFFFFFFFFu);
 }
 
 TEST_CASE("board-to-host messages and lift messages are refused") {
