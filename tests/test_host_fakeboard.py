@@ -234,6 +234,8 @@ class FakeBoard:
             for i, joint in enumerate(self.joints):
                 joint.config = joint_config(i, joint.servo_ids, joint.kind)
             return self._ack(frame)
+        if name == "get_link_stats":
+            return self._reply(self.link_stats())
         if name in ("lift_home", "get_lift_status"):
             if not self.lift:
                 return refuse(E.NOT_SUPPORTED)
@@ -244,6 +246,18 @@ class FakeBoard:
                     state["state"], state["ticks"] = m.LiftState.HOMING, 0
             return self._ack(frame) + self._frame(self.lift_status())
         return refuse(E.NOT_SUPPORTED)
+
+    def link_stats(self) -> Message:
+        """Its decoder's counters; every servo answers every request."""
+        servos = [
+            m.ServoBusStats(servo_id=sid, requests=self.tick_count, timeouts=0,
+                            checksum_errors=0, malformed=0, error_replies=0, error_bits=0)
+            for joint in self.joints for sid in joint.servo_ids
+        ]  # fmt: skip
+        return m.LinkStats(
+            **self.decoder.counters.as_dict(), seq_gaps=0, commands_refused=0,
+            frames_sent=self.seq, frames_dropped=0, watchdog_trips=0, servos=servos,
+        )  # fmt: skip
 
     # -- what the board sends on its own ----------------------------------------------------------
     def info(self) -> Message:
