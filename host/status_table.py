@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import fields
 
-from aharobot.protocol import Message
+from aharobot.protocol import Counters, Message
 from aharobot.protocol import messages as m
 
 from .board import BoardInfo, JointInfo, JointState, flag_names
@@ -111,18 +112,8 @@ def status_text(
     )
 
 
-# LINK_STATS: the decoder's rejection reasons, in the schema's order.
-REJECT_REASONS = (
-    "crc_mismatch",
-    "frame_overrun",
-    "bad_cobs",
-    "short_frame",
-    "bad_version",
-    "unknown_message",
-    "wrong_direction",
-    "bad_length",
-    "bad_value",
-)
+# LINK_STATS: the decoder's rejection counters (its Counters, but for frames_ok), in order.
+REJECT_REASONS = tuple(f.name for f in fields(Counters) if f.name != "frames_ok")
 LINK_HEADERS = (
     "frames accepted", "rejected", "seq gaps", "refused", "sent", "dropped", "watchdog trips",
 )  # fmt: skip
