@@ -85,8 +85,8 @@ def test_status_shows_the_link_counters_move_with_forged_frames(capsys, port, de
     assert reasons == f"rejected by reason: {shown}"
     # The PING, and this status's own frames, were accepted.
     assert after["frames accepted"] > before["frames accepted"] + 1
-    # The PING's jump, then this status's numbering starting again.
-    assert after["seq gaps"] - before["seq gaps"] >= 2
+    # The PING's jump; this status's numbering starting again is no gap (after its HELLO).
+    assert after["seq gaps"] - before["seq gaps"] == 1
     assert after["dropped"] == 0 and after["sent"] > before["sent"]
 
 

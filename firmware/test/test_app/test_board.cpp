@@ -267,6 +267,11 @@ TEST_CASE("LINK_STATS: rejections by reason, sequence gaps, refusals and each se
       CHECK(v.timeouts == 0);
     }
   }
+  rig.host.seq = 9000;
+  rig.send(proto::Hello{proto::kProtocolVersion, proto::kSchemaHash});  // a new session: no gap
+  const auto again = rig.send(proto::GetLinkStats{});
+  REQUIRE(Host::find(again, MsgId::kLinkStats) != nullptr);
+  CHECK(Host::find(again, MsgId::kLinkStats)->body.link_stats.seq_gaps == 1);
 }
 
 TEST_CASE("link counters stop at their maximum") {

@@ -39,8 +39,10 @@ void HostLink::receive(const uint8_t* data, size_t len, Handler& handler) {
 void HostLink::note_accepted(const proto::Header& h) {
   count_up(counters_.frames_ok);
   count_up(counters_.rejected.frames_ok);
-  // Only a verified header: the sequence of a rejected frame may be garbage.
-  if (rx_seq_known_ && h.seq != static_cast<uint16_t>(last_rx_seq_ + 1u)) {
+  // Only a verified header: the sequence of a rejected frame may be garbage. A HELLO
+  // opens a host's session, whose numbering starts where that host likes.
+  const bool hello = h.msg_id == static_cast<uint8_t>(proto::MsgId::kHello);
+  if (rx_seq_known_ && !hello && h.seq != static_cast<uint16_t>(last_rx_seq_ + 1u)) {
     count_up(counters_.seq_gaps);
   }
   last_rx_seq_ = h.seq;

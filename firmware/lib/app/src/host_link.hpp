@@ -34,7 +34,7 @@ class HostLink {
     uint32_t commands_refused; // valid frames refused by the board (ERROR 32+)
     uint32_t frames_sent;
     uint32_t frames_dropped;   // the HostSink refused them
-    uint32_t seq_gaps;         // accepted frames whose seq is not the previous one's + 1
+    uint32_t seq_gaps;         // accepted frames (HELLO aside) whose seq is not the previous one's + 1
     proto::Counters rejected;  // frames_ok and the rejections by reason, as the decoder's
   };
 

@@ -12,7 +12,7 @@ namespace proto {
 
 constexpr uint8_t kProtocolVersion = 1;
 // First 4 bytes of SHA-256 over the parsed schema; reported in INFO.
-constexpr uint32_t kSchemaHash = 0x3fcf2979u;
+constexpr uint32_t kSchemaHash = 0xb93bbfaeu;
 // Header: version u8, message id u8, sequence u16 LE.
 constexpr size_t kHeaderBytes = 4;
 constexpr size_t kCrcBytes = 4;     // CRC-32/ISO-HDLC of header + payload, LE
@@ -1198,7 +1198,7 @@ struct LinkStats {
   uint32_t bad_length;
   // bad_text, not_finite, out_of_range, bad_enum, duplicate_key, inconsistent
   uint32_t bad_value;
-  // accepted host frames whose sequence number did not follow the previous one's (lost or repeated frames, a new host)
+  // accepted host frames whose sequence number did not follow the previous one's: lost or repeated frames (a HELLO starts the count afresh)
   uint32_t seq_gaps;
   // valid frames the board refused (ERROR 32 and up)
   uint32_t commands_refused;
