@@ -10,6 +10,7 @@ import pytest
 from aharobot.bench import experiments as ex
 from aharobot.bench import metrics, sweep
 from aharobot.bench.session import Trace
+from aharobot.sim import family as fam
 from conftest import need_sil_library
 
 CPR = ex.COUNTS_PER_RAD
@@ -177,3 +178,20 @@ def test_the_bench_verdict_on_q_is_set_against_the_shaft() -> None:
     assert n["square_kp20"] == {"bench_pass_shaft_fail": 1, "bench_fail_shaft_pass": 0}
     assert n["stair_8of8"] == {"bench_pass_shaft_fail": 0, "bench_fail_shaft_pass": 0}
     assert "square_default" not in n
+
+
+# Noisy, high-friction plants of a family drawn apart from the report's (n 48, seed 2026:
+# p45 friction x1.76, noise 0.78 counts; p06 x1.66, 0.92). With the level's decisions on
+# the raw sample the noise bled the adapting dither at rest; the next half crept into its
+# last count and the square failed on both.
+NOISY_PLANTS = tuple(fam.draw(48, 2026)[k] for k in (45, 6))
+
+
+@pytest.mark.parametrize("plant", NOISY_PLANTS, ids=lambda p: p.name)
+def test_a_noisy_plant_holds_its_square_within_a_count_and_tracks_the_stair(plant) -> None:
+    need_sil_library()
+    square = sweep.run_task(sweep.Task(plant, "default", {}, "square_default", sweep.Durations()))
+    assert square["shaft_limit_cycle_pp_max_counts"] <= sweep.TOLERANCE_COUNTS
+    assert square["pass"]
+    stair = sweep.run_task(sweep.Task(plant, "default", {}, "stair", sweep.Durations()))
+    assert stair["shaft_within"] == sweep.STAIR_STEPS

@@ -302,10 +302,12 @@ TEST_CASE("joint: the adapting dither climbs while the joint is held off target,
   const float d1 = j.step(raw, 2).u_d;
   CHECK(d0 == doctest::Approx(-d1));
   CHECK(fabsf(d0) > c.u_dither);
-  // Arrived and shaking around the target: the level falls back.
-  const int32_t at[] = {2051, 2051};
-  const int32_t off[] = {2053, 2053};
-  for (int k = 0; k < 200; ++k) u_s = j.step((k & 1) != 0 ? at : off, 2).u_s;
+  // Arrived and hunting around the target (2 counts either side, 12 ticks a cycle): the
+  // level falls back. (A rocking that turns every tick is not motion to the level: on
+  // one sample it cannot be told from encoder noise.)
+  const int32_t below[] = {2049, 2049};
+  const int32_t above[] = {2053, 2053};
+  for (int k = 0; k < 1000; ++k) u_s = j.step((k / 6) % 2 != 0 ? below : above, 2).u_s;
   CHECK(u_s < c.u_dither);
   // A fresh enable starts again from the configured amplitude.
   j.disable();

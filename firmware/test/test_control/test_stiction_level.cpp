@@ -33,16 +33,66 @@ TEST_CASE("stiction level: falls while moving near the target and on reversals")
   StictionLevel s;
   s.start(100.0f, 0.0f);
   // Moving toward the target from far away: kept (the joint is doing what it should).
-  CHECK(s.update(10.0f, 2.0f, kT) == doctest::Approx(100.0f));
-  CHECK(s.update(9.0f, 4.0f, kT) == doctest::Approx(100.0f));
-  // Less than the motion threshold is no motion (encoder noise, a quarter-count step).
-  CHECK(s.update(8.0f, 5.0f, kT) == doctest::Approx(100.0f));
+  // The first tick of a move is not motion yet: the mean has not followed the sample.
+  CHECK(s.update(10.0f, 4.0f, kT) == doctest::Approx(100.0f));
+  CHECK(s.update(8.0f, 8.0f, kT) == doctest::Approx(100.0f));
+  const float stood = s.mean_q();  // motion: where the joint stood is now the mean
+  CHECK(stood == doctest::Approx(2.0f));
+  // Less than the motion threshold is no motion (a quarter-count step).
+  CHECK(s.update(7.0f, stood + 1.0f, kT) == doctest::Approx(100.0f));
   // Moving within the error band: falls.
-  CHECK(s.update(0.5f, 6.0f, kT) == doctest::Approx(100.0f - 300.0f * kT));
+  CHECK(s.update(0.5f, stood + 8.0f, kT) == doctest::Approx(100.0f - 300.0f * kT));
   // Reversing, even far from the target: falls.
   const float before = s.level();
-  CHECK(s.update(5.0f, 4.0f, kT) == doctest::Approx(before - 300.0f * kT));
+  int ticks = 0;
+  while (s.level() == before && ticks < 10) {
+    s.update(5.0f, -20.0f, kT);
+    ++ticks;
+  }
+  CHECK(s.level() == doctest::Approx(before - 300.0f * kT));
   CHECK_FALSE(s.stuck());
+}
+
+namespace {
+// Encoder noise of half a count standard deviation on the mean of a joint's encoders
+// (one count on each of four encoders), on its quarter-count grid: a fixed pseudo-random
+// sequence.
+struct Noise {
+  uint32_t state = 12345u;
+  float next() {
+    float sum = 0.0f;
+    for (int i = 0; i < 4; ++i) {
+      state = state * 1664525u + 1013904223u;
+      sum += static_cast<float>(state >> 8) / 16777216.0f - 0.5f;  // uniform +-0.5
+    }
+    return roundf(sum * 0.85f * 4.0f) / 4.0f;  // std ~0.5 count
+  }
+};
+}  // namespace
+
+TEST_CASE("stiction level: encoder noise on a joint at rest neither raises nor bleeds it") {
+  // At rest half a count from the target (within it), at rest 1.5 counts off (stuck: it
+  // must rise), and the noise only ever on the sample.
+  StictionLevel s;
+  Noise noise;
+  s.start(100.0f, 0.0f);
+  float lo = s.level();
+  float hi = s.level();
+  for (int k = 0; k < 2000; ++k) {  // 30 s
+    const float q = 0.5f + noise.next();
+    s.update(1.0f - q, q, kT);  // the target at 1 count, the shaft at 0.5
+    lo = fminf(lo, s.level());
+    hi = fmaxf(hi, s.level());
+  }
+  // On the raw sample alone the level went from floor to ceiling and back.
+  CHECK(hi - lo <= 30.0f);
+  // Stuck 2 counts off target under the same noise: it still rises.
+  const float before = s.level();
+  for (int k = 0; k < 100; ++k) {
+    const float q = 0.5f + noise.next();
+    s.update(2.5f - q, q, kT);
+  }
+  CHECK(s.level() > before + 100.0f);
 }
 
 TEST_CASE("stiction level: bounded by floor and ceiling whatever the inputs") {
@@ -54,8 +104,8 @@ TEST_CASE("stiction level: bounded by floor and ceiling whatever the inputs") {
   s.start(500.0f, 0.0f);
   CHECK(s.level() == 90.0f);
   CHECK(hold(s, 50.0f, 0.0f, 1000) == 90.0f);
-  // Hunting around the target forever: never below the floor.
-  for (int k = 0; k < 1000; ++k) s.update(0.0f, (k & 1) != 0 ? 2.0f : 0.0f, kT);
+  // Hunting around the target forever (4 counts, 12 ticks a cycle): never below the floor.
+  for (int k = 0; k < 2000; ++k) s.update(0.0f, (k / 6) % 2 != 0 ? 4.0f : 0.0f, kT);
   CHECK(s.level() == 30.0f);
   // Garbage keeps the level.
   CHECK(s.update(NAN, 0.0f, kT) == 30.0f);

@@ -28,7 +28,14 @@ Status StictionLevel::validate(const StictionLevelConfig& c) {
 }
 
 StictionLevel::StictionLevel()
-    : cfg_(default_config()), level_(0.0f), q_ref_(0.0f), still_s_(0.0f), last_dir_(0) {}
+    : cfg_(default_config()),
+      level_(0.0f),
+      q_ref_(0.0f),
+      still_s_(0.0f),
+      last_dir_(0),
+      q_window_{},
+      q_next_(0),
+      q_mean_(0.0f) {}
 
 Status StictionLevel::configure(const StictionLevelConfig& c) {
   const Status st = validate(c);
@@ -43,6 +50,17 @@ void StictionLevel::start(float u_start, float q_counts) {
   q_ref_ = is_finite(q_counts) ? q_counts : 0.0f;
   still_s_ = 0.0f;
   last_dir_ = 0;
+  for (float& q : q_window_) q = q_ref_;
+  q_next_ = 0;
+  q_mean_ = q_ref_;
+}
+
+float StictionLevel::push(float q_counts) {
+  q_window_[q_next_] = q_counts;
+  q_next_ = static_cast<uint8_t>((q_next_ + 1u) % kMeanTicks);
+  float sum = 0.0f;  // summed afresh each tick: a running sum would collect rounding
+  for (float q : q_window_) sum += q;
+  return sum / static_cast<float>(kMeanTicks);
 }
 
 float StictionLevel::update(float error_counts, float q_counts, float period_s) {
@@ -50,14 +68,22 @@ float StictionLevel::update(float error_counts, float q_counts, float period_s) 
       period_s <= 0.0f) {
     return level_;
   }
+  q_mean_ = push(q_counts);
   const float moved = q_counts - q_ref_;
-  const bool off_target = fabsf(error_counts) >= cfg_.error_counts;
+  const float moved_mean = q_mean_ - q_ref_;
+  const bool motion = fabsf(moved) >= cfg_.motion_counts && moved * moved_mean > 0.0f &&
+                      fabsf(moved_mean) >= 0.5f * cfg_.motion_counts;
+  // The mean's error to this tick's command: the error plus how far the sample is from
+  // the mean.
+  const float error_mean = error_counts + (q_counts - q_mean_);
+  const bool off_target = fabsf(error_counts) >= cfg_.error_counts &&
+                          fabsf(error_mean) >= cfg_.error_counts;
   float rate = 0.0f;
-  if (fabsf(moved) >= cfg_.motion_counts) {
+  if (motion) {
     const int8_t dir = moved > 0.0f ? 1 : -1;
     const bool reversed = last_dir_ != 0 && dir != last_dir_;
     last_dir_ = dir;
-    q_ref_ = q_counts;
+    q_ref_ = q_mean_;
     still_s_ = 0.0f;
     if (reversed || !off_target) rate = -cfg_.fall_per_s;
   } else {

@@ -12,6 +12,17 @@
 // as soon as the joint moves near the target or turns back (the signs of too much), at
 // bounded rates and between bounds, so it settles just above the breakaway level, a small
 // bounded ripple of at most rise_per_s * period per tick around it.
+//
+// Encoder noise: each decision needs the mean of the last kMeanTicks positions to agree
+// with the sample. Motion: the sample moved motion_counts from where the joint last
+// stood and the mean moved half of that the same way. Off target: the sample and the
+// mean's error are both at least error_counts. On the sample alone, one count of noise
+// made a joint at rest near the target look "moving near the target" (the level fell)
+// and "still off target" (it rose) by turns: the level wandered at rest and the next
+// square half arrived with too little dither and crept into its last count, or with too
+// much and hunted (simulated family: 71-83 % of the plants held the square). The sample
+// keeps the decisions prompt (the mean lags an arriving joint); the mean only vetoes
+// them. The PID sees every raw sample: nothing here lags the control path.
 #pragma once
 #include <stdint.h>
 
@@ -34,6 +45,9 @@ class StictionLevel {
   static constexpr float kMaxRate = 1.0e5f;    // PWM/s
   static constexpr float kMaxTime = 10.0f;     // s
   static constexpr float kMaxCounts = 100.0f;  // counts
+  // Positions in the mean that confirms a decision (90 ms at 15 ms). 4 to 8 held the
+  // square on the same share of a simulated family (within 2 %); 6 is in the middle.
+  static constexpr uint8_t kMeanTicks = 6;
 
   static StictionLevelConfig default_config();
   // floor <= ceiling, every field finite and >= 0, motion_counts > 0.
@@ -51,13 +65,21 @@ class StictionLevel {
 
   float level() const { return level_; }
   bool stuck() const { return still_s_ >= cfg_.still_s; }
+  // Mean of the last kMeanTicks positions, counts (the start position fills the window).
+  float mean_q() const { return q_mean_; }
 
  private:
+  // Adds q to the window; returns the window's mean.
+  float push(float q_counts);
+
   StictionLevelConfig cfg_;
   float level_;
-  float q_ref_;      // where the joint last stood still
+  float q_ref_;      // where the joint last stood still (the mean then)
   float still_s_;    // time since the last motion
   int8_t last_dir_;  // direction of the last motion (-1, 0, +1)
+  float q_window_[kMeanTicks];  // the last positions, counts (a ring)
+  uint8_t q_next_;              // the slot of the next position
+  float q_mean_;                // counts
 };
 
 }  // namespace aha::control
