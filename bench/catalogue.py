@@ -42,12 +42,21 @@ CONFIGS: dict[str, tuple[str | None, dict[str, Any]]] = {
 SWEEP_JOINT = "elbow"
 SWEEP_KINDS = ("stair", "square_default", "square_kp20", "repeat")
 # JOINT_CONFIG changes per configuration: "default" is the firmware's default (adapting
-# dither, near-target slope), "paper" the paper's law with a fixed u_s. More: a TOML file
-# of [name] tables.
+# dither, near-target slope), "paper" the paper's law with a fixed u_s. "no_dither" is the
+# paper's claim "stairs only with dither": its law (one slope of 10 PWM/count) with dither
+# off. The firmware's default with dither off is "default_no_dither", beside it: its
+# near-target slope alone (60 PWM at 2 counts) moves the low-friction plants (friction
+# x0.7-0.8) a step without dither, so it is no test of that claim. More: a TOML file of
+# [name] tables.
 SWEEP_CONFIGS: dict[str, dict[str, Any]] = {
     "default": CONFIGS["full"][1],
     "paper": PAPER_LAW,
     "upstream": UPSTREAM_LAW,
-    "no_dither": CONFIGS["no_dither"][1],
+    "no_dither": {**PAPER_LAW, **CONFIGS["no_dither"][1]},
+    "default_no_dither": CONFIGS["no_dither"][1],
     "no_counter_drive": CONFIGS["no_counter_drive"][1],
 }
+# Not in SWEEP_CONFIGS (each plant is calibrated first, ~15 s a plant): `--configs
+# default,calibrated` runs `aha calibrate` on every plant and then the defaults with the
+# u_s and u_b it proposed.
+CALIBRATED = "calibrated"

@@ -2,6 +2,7 @@
 
     python -m aharobot.bench.sweep --out runs/sweep --n 48 --seed 1
     python -m aharobot.bench.sweep --out runs/sweep --family plants.toml --configs paper,no_dither
+    python -m aharobot.bench.sweep --out runs/cal --n 12 --seed 7777 --configs default,calibrated
 
 For every plant of the family (sim/family.py) and every configuration (JOINT_CONFIG
 changes on top of the board's defaults) it runs the 2-count stair, the +-256 square
@@ -14,6 +15,11 @@ shaft (the firmware's reading beside it in the JSON):
     square_default  every half after the first: shaft limit cycle <= 1 count p-p, steady
                     error <= 1 count and not stuck (default gains)
     square_kp20     the same at the bench's square kp
+
+The "calibrated" configuration (not run unless named) first runs `aha calibrate` on each
+plant and then uses the u_s and u_b it proposed (the plants' mounts and offsets are the
+configured ones already); a plant whose calibration stops has no runs under it and is
+listed in the JSON's calibrations.
 
 Files: sweep.md (tables), sweep.json (every plant's numbers), heatmap_<claim>.png.
 """
@@ -153,6 +159,39 @@ def claims_of(runs: Mapping[str, dict[str, Any]]) -> dict[str, bool]:
     return out
 
 
+def calibrate(plant: fam.FamilyPlant, joint: str = JOINT) -> dict[str, Any]:
+    """`aha calibrate` (every step) on a fresh board of the plant: the JOINT_CONFIG changes
+    it proposes for the tuning (u_s, u_b), or the error that stopped it."""
+    from aharobot.bench.session import Session
+    from aharobot.calibration.limits import CalibrationError
+    from aharobot.calibration.run import run_calibration
+
+    try:
+        with Session.sim(setup_of(plant)) as session:
+            result = run_calibration(session, joint)
+    except CalibrationError as exc:
+        return {"error": str(exc)}
+    changes: dict[str, Any] = {}
+    if result.u_s is not None:
+        changes["u_s"] = result.u_s
+    if result.u_b is not None:
+        changes.update(u_b=result.u_b, counter_drive_enable=True)
+    return {"changes": changes, "breakaway_pwm": result.breakaway_pwm,
+            "dead_band_counts": [r.dead_band_mean_counts for r in result.motors]}  # fmt: skip
+
+
+def _calibrations(plants: list[fam.FamilyPlant], pool: ProcessPoolExecutor, joint: str,
+                  progress: runner.Progress) -> dict[str, dict[str, Any]]:  # fmt: skip
+    futures = {pool.submit(calibrate, p, joint): p for p in plants}
+    out: dict[str, dict[str, Any]] = {}
+    for done, future in enumerate(as_completed(futures), 1):
+        plant = futures[future]
+        out[plant.name] = future.result()
+        progress(f"calibrated {done}/{len(plants)} {plant.name}: "
+                 + str(out[plant.name].get("changes", out[plant.name].get("error"))))  # fmt: skip
+    return out
+
+
 # -- the sweep -------------------------------------------------------------------------------
 def run_sweep(plants: list[fam.FamilyPlant], configs: Mapping[str, Mapping[str, Any]],
               kinds: tuple[str, ...] = KINDS, durations: Durations | None = None,
@@ -162,18 +201,22 @@ def run_sweep(plants: list[fam.FamilyPlant], configs: Mapping[str, Mapping[str, 
     name, then configuration, then experiment, each with its claims' verdicts."""
     durations = durations or Durations()
     progress = progress or runner.Progress()
-    tasks = [Task(p, c, dict(ch), k, durations, joint)
-             for p in plants for c, ch in configs.items() for k in kinds]  # fmt: skip
     results: dict[str, dict[str, dict[str, Any]]] = {
         p.name: {c: {} for c in configs} for p in plants
     }
     jobs = max(1, jobs or os.cpu_count() or 1)
-    progress(f"sweep: {len(plants)} plants x {len(configs)} configurations x {len(kinds)} "
-             f"experiments = {len(tasks)} runs on {jobs} processes")  # fmt: skip
     from aharobot.sil import native
 
     native.library_path()  # built here once: workers building a stale library at once clash
     with ProcessPoolExecutor(max_workers=jobs) as pool:
+        calibrations = (_calibrations(plants, pool, joint, progress)
+                        if catalogue.CALIBRATED in configs else {})  # fmt: skip
+        tasks = [Task(p, c, {**ch, **calibrations[p.name]["changes"]}
+                      if c == catalogue.CALIBRATED else dict(ch), k, durations, joint)
+                 for p in plants for c, ch in configs.items() for k in kinds
+                 if c != catalogue.CALIBRATED or "changes" in calibrations[p.name]]  # fmt: skip
+        progress(f"sweep: {len(plants)} plants x {len(configs)} configurations x {len(kinds)} "
+                 f"experiments: {len(tasks)} runs on {jobs} processes")  # fmt: skip
         futures = {pool.submit(run_task, t): t for t in tasks}
         for done, future in enumerate(as_completed(futures), 1):
             t = futures[future]
@@ -181,9 +224,11 @@ def run_sweep(plants: list[fam.FamilyPlant], configs: Mapping[str, Mapping[str, 
             results[t.plant.name][t.config][t.kind] = summary
             progress(f"{done}/{len(tasks)} {t.plant.name} {t.config} {t.kind}: "
                      + _brief(t.kind, summary))  # fmt: skip
-    for per_config in results.values():
+    for name, per_config in results.items():
         for runs in per_config.values():
             runs["claims"] = claims_of(runs)
+        if name in calibrations:
+            per_config[catalogue.CALIBRATED]["calibration"] = calibrations[name]
     return results
 
 
@@ -304,6 +349,12 @@ def markdown(data: Mapping[str, Any]) -> str:
     for config in configs:
         cells = " | ".join(_pct(frac[config].get(c)) for c in claims)
         lines.append(f"| {config} | {cells} |")
+    cal = [per[catalogue.CALIBRATED].get("calibration", {}) for per in data["results"].values()
+           if catalogue.CALIBRATED in per]  # fmt: skip
+    if cal:
+        stopped = sum("error" in c for c in cal)
+        lines += ["", f"calibrated: `aha calibrate` on each plant first; it completed on "
+                      f"{len(cal) - stopped} of {len(cal)} plants."]  # fmt: skip
     lines += ["", f"## Targets (a target is met when the fraction is >= {target:.0%})", "",
               "| target | config | measured | met |", "|---|---|---|---|"]  # fmt: skip
     for claim, config in data["targets"]:
@@ -388,7 +439,7 @@ def build(out: str | Path, plants: list[fam.FamilyPlant], configs: Mapping[str, 
 # -- command line ----------------------------------------------------------------------------
 def load_configs(names: str, path: str | None) -> dict[str, dict[str, Any]]:
     """The chosen configurations: built-in names, and [name] tables from `path`."""
-    known = dict(CONFIGS)
+    known = {**CONFIGS, catalogue.CALIBRATED: {}}
     if path is not None:
         try:
             with open(path, "rb") as f:

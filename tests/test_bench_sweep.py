@@ -195,3 +195,16 @@ def test_a_noisy_plant_holds_its_square_within_a_count_and_tracks_the_stair(plan
     assert square["pass"]
     stair = sweep.run_task(sweep.Task(plant, "default", {}, "stair", sweep.Durations()))
     assert stair["shaft_within"] == sweep.STAIR_STEPS
+
+
+def test_without_dither_the_papers_law_tracks_few_stair_steps_even_on_low_friction() -> None:
+    """The claim "stairs only with dither" is the paper's law's: on a low-friction plant
+    (friction x0.74) the firmware's near-target slope alone (60 PWM at 2 counts) moves the
+    joint a step, its one slope of 10 PWM/count does not."""
+    need_sil_library()
+    plant = fam.draw(48, 2026)[27]
+    runs = {name: sweep.run_task(sweep.Task(plant, name, sweep.CONFIGS[name], "stair",
+                                            sweep.Durations()))
+            for name in ("no_dither", "default_no_dither")}  # fmt: skip
+    assert runs["no_dither"]["shaft_within"] <= sweep.STAIR_FEW_STEPS
+    assert runs["default_no_dither"]["shaft_within"] > sweep.STAIR_FEW_STEPS

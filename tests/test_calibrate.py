@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from aharobot import cli
 from aharobot.bench import calibration_accuracy as accuracy
+from aharobot.bench import experiments as ex
+from aharobot.bench import runner
 from aharobot.bench.session import Session, SimSetup
 from aharobot.calibration import run as cal
 from aharobot.config_file import load_config_file
@@ -214,3 +216,25 @@ def test_save_asks_first(tmp_path: Path, capsys, monkeypatch) -> None:
     code = cli.main([*argv, "--save", "--yes"])
     assert code == EXIT_OK
     assert "applied and stored" in capsys.readouterr().out
+
+
+def test_a_high_friction_plant_calibrates_and_then_tracks_the_stair_on_the_shaft() -> None:
+    """Friction x1.6, gap 1.8 deg: turning the clamped joint between the backlash samples
+    needs more u_o than the clamp's first level holds (it stopped with "no breakaway below
+    u_o 110"); the clamp presses harder, within max_pwm, and every step completes."""
+    setup = SimSetup(seed=50, backlash_deg=1.8, friction_scale=1.6)
+    with Session.sim(setup) as session:
+        result = cal.run_calibration(session, "elbow")
+        plant = session.sil.sim.plant
+        gaps = {r.servo_id: plant.gap_rad[plant.index(r.servo_id)] / RAD_PER_COUNT
+                for r in result.motors}  # fmt: skip
+    assert result.steps_run == list(cal.STEPS)
+    for r in result.motors:
+        assert r.dead_band_mean_counts is not None
+        assert abs(r.dead_band_mean_counts - gaps[r.servo_id]) <= 1.5, r
+    assert result.u_s is not None and result.u_b is not None
+    stair = ex.stair()
+    trace, _ = runner.run_experiment(setup, stair, "elbow", {"u_s": result.u_s,
+                                                             "u_b": result.u_b})  # fmt: skip
+    shaft = ex.plateau_metrics(trace, stair.offsets)["shaft"]
+    assert sum(step["within"] for step in shaft) == len(shaft) == 8

@@ -10,6 +10,8 @@ from .limits import CalibrationError
 from .result import Calibration, mounts
 from .rig import JointRig
 
+STIFFEN = 1.5  # the clamp level's step when a turn needs more than it holds
+
 
 def joint_bias(rig: JointRig) -> list[int]:
     """Joint-frame sign b_i of each motor's counter-drive share, as configured: the side
@@ -72,18 +74,37 @@ class Clamp:
 
     def turn(self, direction: int, counts: float, travel_from: np.ndarray, what: str) -> float:
         """Ramp u_o until the clamped shaft has moved `counts` in `direction`; returns
-        u_o then. Raises near the clamp level (the groups would let go) and on more
-        travel from `travel_from` than the limits allow."""
+        u_o then. Near the clamp level (the groups would let go) the clamp presses harder
+        (stiffen), up to what keeps every motor within max_pwm; raises beyond that and on
+        more travel from `travel_from` than the limits allow."""
         rig = self.rig
         origin = rig.raw()
         u = 0.0
         while direction * rig.shaft(self.mounts, origin) < counts:
             u += 0.5 * rig.limits.ramp_pwm_per_tick
-            if u > self.level - 10:
+            if u > self.level - 10 and not self.stiffen(direction * (u - 1.0)):
                 raise CalibrationError(f"{rig.joint}: no breakaway below u_o {u:.0f} PWM ({what})")
             self.drive(direction * u)
             rig.check_travel(travel_from, what)
         return u
+
+    def top_level(self) -> float:
+        """The highest clamp level: a motor's PWM is at most u_o + share * P, and u_o stays
+        below P, so every motor stays within max_pwm."""
+        return self.rig.max_pwm / (1.0 + max(self.share))
+
+    def stiffen(self, u_o: float, against: int = 1) -> bool:
+        """Press STIFFEN times harder (at most top_level), ramped in over 10 ticks at u_o, so
+        that a high-friction joint can be turned without the groups letting go; False when
+        the level is already at the top."""
+        new = min(STIFFEN * self.level, self.top_level())
+        if new <= self.level + 1.0:
+            return False
+        old = self.level
+        for k in range(10):
+            self.drive(u_o, against, old + (new - old) * (k + 1) / 10)
+        self.level = new
+        return True
 
     def release(self, against: int = 1, torque_off: bool = True) -> None:
         for k in range(20):

@@ -13,6 +13,7 @@ import os
 import sys
 
 from aharobot.bench.catalogue import (
+    CALIBRATED,
     CONFIGS,
     EXPERIMENT_NAMES,
     SQUARE_KP,
@@ -105,7 +106,8 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--n", type=count(1, 10_000), default=48, help="plants drawn (48)")
     p.add_argument("--seed", type=SEED, default=1, help="seed of the draw (1)")
     p.add_argument("--method", default="lhs", help="draw: lhs or uniform (lhs)")
-    p.add_argument("--configs", default="", help=f"comma-separated ({','.join(SWEEP_CONFIGS)})")
+    p.add_argument("--configs", default="", help=f"comma-separated ({','.join(SWEEP_CONFIGS)}; and "
+                   f"{CALIBRATED}: each plant calibrated first)")
     p.add_argument("--config-file", metavar="TOML",
                    help="more configurations: [name] tables of JOINT_CONFIG changes")  # fmt: skip
     p.add_argument("--experiments", default=",".join(SWEEP_KINDS),
