@@ -439,7 +439,7 @@ def build(out: str | Path, plants: list[fam.FamilyPlant], configs: Mapping[str, 
 # -- command line ----------------------------------------------------------------------------
 def load_configs(names: str, path: str | None) -> dict[str, dict[str, Any]]:
     """The chosen configurations: built-in names, and [name] tables from `path`."""
-    known = {**CONFIGS, catalogue.CALIBRATED: {}}
+    known = dict(CONFIGS)
     if path is not None:
         try:
             with open(path, "rb") as f:
@@ -451,6 +451,7 @@ def load_configs(names: str, path: str | None) -> dict[str, dict[str, Any]]:
                 raise UsageError(f"--config-file {path}: [{name}] must be a table of changes")
             known[name] = changes
     chosen = [n for n in names.split(",") if n] if names else list(known)
+    known[catalogue.CALIBRATED] = {}  # only when named: it calibrates every plant first
     unknown = [n for n in chosen if n not in known]
     if unknown:
         raise UsageError(f"unknown configuration {unknown[0]!r} (choose from {', '.join(known)})")

@@ -7,8 +7,8 @@ import json
 
 import numpy as np
 import pytest
+from aharobot.bench import catalogue, metrics, sweep
 from aharobot.bench import experiments as ex
-from aharobot.bench import metrics, sweep
 from aharobot.bench.session import Trace
 from aharobot.sim import family as fam
 from conftest import need_sil_library
@@ -122,6 +122,9 @@ def test_configurations_come_from_the_built_ins_and_a_file(tmp_path) -> None:
     assert chosen == {"paper": sweep.CONFIGS["paper"], "strong_dither": {"u_s": 90}}
     with pytest.raises(sweep.UsageError, match="unknown configuration 'fast'"):
         sweep.load_configs("fast", None)
+    # Calibrating every plant takes ~15 s a plant: only when named.
+    assert catalogue.CALIBRATED not in sweep.load_configs("", None)
+    assert list(sweep.load_configs("default,calibrated", None)) == ["default", "calibrated"]
 
 
 def test_aha_bench_sweep_parses_and_checks_its_options() -> None:
