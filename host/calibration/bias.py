@@ -6,7 +6,6 @@ import dataclasses
 import math
 from typing import TYPE_CHECKING
 
-import numpy as np
 from aharobot.bench import experiments
 
 from .limits import LIMIT_CYCLE_OK_COUNTS, CalibrationError
@@ -14,27 +13,12 @@ from .result import Calibration
 from .rig import JointRig
 
 if TYPE_CHECKING:
-    from aharobot.bench.session import Session, Trace
-
-# The limit cycle is judged on the mean of this many readings (90 ms at 15 ms): the cycle
-# that counter-drive removes is tens of counts over many ticks and survives it, encoder
-# noise (up to a count per encoder, 2-3 counts p-p on q) is not a limit cycle and mostly
-# does not.
-SMOOTH_TICKS = 6
-
-
-def smoothed(trace: Trace) -> Trace:
-    """The trace with q replaced by the mean of its last SMOOTH_TICKS readings."""
-    q = np.asarray(trace.q, dtype=float)
-    sums = np.cumsum(np.concatenate([np.full(SMOOTH_TICKS, q[0]), q]))
-    mean = (sums[SMOOTH_TICKS:] - sums[:-SMOOTH_TICKS]) / SMOOTH_TICKS
-    return dataclasses.replace(trace, q=mean)
+    from aharobot.bench.session import Session
 
 
 def measure_bias(session: Session, rig: JointRig, result: Calibration, kp: float | None) -> None:
     """Closed loop with the signs, offsets and u_s found, on a short square wave: the
-    smallest u_b whose limit cycle (on the smoothed q) stays within 2 counts, then 25 %
-    more, re-checked."""
+    smallest u_b whose limit cycle stays within 2 counts, then 25 % more, re-checked."""
     if rig.n == 1:
         result.notes.append("bias: one motor, no counter-drive")
         return
@@ -59,7 +43,7 @@ def measure_bias(session: Session, rig: JointRig, result: Calibration, kp: float
             trace = session.run(rig.joint, exp.offsets)
         finally:
             board.disable(rig.joint)
-        pp = float(exp.evaluate(smoothed(trace))["limit_cycle_pp_max_counts"])
+        pp = float(exp.evaluate(trace)["limit_cycle_pp_max_counts"])
         result.bias_trials.append((u_b, pp))
         rig.progress(f"{rig.joint}: u_b {u_b}: limit cycle {pp:.0f} counts p-p")
         return pp
