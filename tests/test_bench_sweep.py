@@ -7,9 +7,10 @@ import json
 
 import numpy as np
 import pytest
+from aharobot.bench import catalogue, metrics, sweep
 from aharobot.bench import experiments as ex
-from aharobot.bench import metrics, sweep
 from aharobot.bench.session import Trace
+from aharobot.sim import family as fam
 from conftest import need_sil_library
 
 CPR = ex.COUNTS_PER_RAD
@@ -121,6 +122,9 @@ def test_configurations_come_from_the_built_ins_and_a_file(tmp_path) -> None:
     assert chosen == {"paper": sweep.CONFIGS["paper"], "strong_dither": {"u_s": 90}}
     with pytest.raises(sweep.UsageError, match="unknown configuration 'fast'"):
         sweep.load_configs("fast", None)
+    # Calibrating every plant takes ~15 s a plant: only when named.
+    assert catalogue.CALIBRATED not in sweep.load_configs("", None)
+    assert list(sweep.load_configs("default,calibrated", None)) == ["default", "calibrated"]
 
 
 def test_aha_bench_sweep_parses_and_checks_its_options() -> None:
@@ -177,3 +181,33 @@ def test_the_bench_verdict_on_q_is_set_against_the_shaft() -> None:
     assert n["square_kp20"] == {"bench_pass_shaft_fail": 1, "bench_fail_shaft_pass": 0}
     assert n["stair_8of8"] == {"bench_pass_shaft_fail": 0, "bench_fail_shaft_pass": 0}
     assert "square_default" not in n
+
+
+# Noisy, high-friction plants of a family drawn apart from the report's (n 48, seed 2026:
+# p45 friction x1.76, noise 0.78 counts; p06 x1.66, 0.92). With the level's decisions on
+# the raw sample the noise bled the adapting dither at rest; the next half crept into its
+# last count and the square failed on both.
+NOISY_PLANTS = tuple(fam.draw(48, 2026)[k] for k in (45, 6))
+
+
+@pytest.mark.parametrize("plant", NOISY_PLANTS, ids=lambda p: p.name)
+def test_a_noisy_plant_holds_its_square_within_a_count_and_tracks_the_stair(plant) -> None:
+    need_sil_library()
+    square = sweep.run_task(sweep.Task(plant, "default", {}, "square_default", sweep.Durations()))
+    assert square["shaft_limit_cycle_pp_max_counts"] <= sweep.TOLERANCE_COUNTS
+    assert square["pass"]
+    stair = sweep.run_task(sweep.Task(plant, "default", {}, "stair", sweep.Durations()))
+    assert stair["shaft_within"] == sweep.STAIR_STEPS
+
+
+def test_without_dither_the_papers_law_tracks_few_stair_steps_even_on_low_friction() -> None:
+    """The claim "stairs only with dither" is the paper's law's: on a low-friction plant
+    (friction x0.74) the firmware's near-target slope alone (60 PWM at 2 counts) moves the
+    joint a step, its one slope of 10 PWM/count does not."""
+    need_sil_library()
+    plant = fam.draw(48, 2026)[27]
+    runs = {name: sweep.run_task(sweep.Task(plant, name, sweep.CONFIGS[name], "stair",
+                                            sweep.Durations()))
+            for name in ("no_dither", "default_no_dither")}  # fmt: skip
+    assert runs["no_dither"]["shaft_within"] <= sweep.STAIR_FEW_STEPS
+    assert runs["default_no_dither"]["shaft_within"] > sweep.STAIR_FEW_STEPS
