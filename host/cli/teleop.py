@@ -1,0 +1,199 @@
+"""`aha teleop ...`: the teleoperation handle: printable tags, camera intrinsics, tracking
+of image files, the simulated accuracy bench.
+
+    aha teleop layout --handle handle26 --out handle26.svg
+    aha teleop camera --width 1920 --height 1080 --hfov 70 --out camera.toml
+    aha teleop calibrate-camera board*.png --out camera.toml
+    aha teleop track --camera camera.toml frame*.png
+    aha teleop bench --out bench/results/teleop
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import EXIT_OK, EXIT_USAGE, UsageError
+from .common import EPILOG, Commands, progress_writer, write_text
+from .options import Number, count
+
+# OpenCV and numpy are imported by the handlers only: `aha --help` stays fast.
+EXAMPLES = __doc__.split("\n\n", 1)[1].rstrip() if __doc__ else ""
+DEFAULT_HANDLE = "handle26"
+PIXELS = count(16, 16384)
+HFOV_DEG = Number(1.0, 179.0)
+MILLIMETRES = Number(0.0, 1000.0)
+FPS = Number(0.0, 10000.0)
+TAG_ID = count(0, 999)
+
+
+def _handle(a: argparse.Namespace):
+    from ..teleop.geometry import load_handle
+
+    try:
+        return load_handle(a.handle, a.first_id)
+    except KeyError as exc:
+        raise UsageError(str(exc.args[0])) from None
+
+
+def cmd_layout(a: argparse.Namespace) -> int:
+    from ..teleop.layout import layout_svg
+
+    model = _handle(a)
+    if a.first_id is not None and a.first_id + len(model.tag_ids) > 50:
+        raise UsageError(f"--first-id {a.first_id}: {model.dictionary} has ids 0-49 only")
+    write_text(a.out, layout_svg(model))
+    face = model.tagged[model.tag_ids[0]]
+    print(f"{a.out}: {len(model.tag_ids)} tags {model.tag_ids[0]}-{model.tag_ids[-1]}, "
+          f"face {face.edge_m * 1000:.2f} mm, tag {face.tag_size_m * 1000:.2f} mm "
+          "(print at 100 %, check the 50 mm bar)")  # fmt: skip
+    return EXIT_OK
+
+
+def cmd_camera(a: argparse.Namespace) -> int:
+    from ..teleop.camera import CameraIntrinsics
+
+    camera = CameraIntrinsics.from_fov(a.width, a.height, a.hfov)
+    write_text(a.out, camera.to_toml())
+    print(f"{a.out}: pinhole {a.width}x{a.height}, fx = fy = {camera.fx:.1f} px, no distortion")
+    return EXIT_OK
+
+
+def _read_grey(paths: list[str]):
+    import cv2
+
+    for path in paths:
+        image = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            raise UsageError(f"cannot read image {path} (missing, or not an image)")
+        yield path, image
+
+
+def cmd_calibrate_camera(a: argparse.Namespace) -> int:
+    from ..teleop.camera import CharucoBoardSpec, calibrate_charuco
+
+    try:
+        columns, rows = (int(v) for v in a.squares.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--squares {a.squares!r}: give COLUMNSxROWS, e.g. 7x5") from None
+    if a.marker_mm >= a.square_mm:
+        raise UsageError("--marker-mm must be smaller than --square-mm")
+    spec = CharucoBoardSpec(columns, rows, a.square_mm / 1000.0, a.marker_mm / 1000.0)
+    images = [image for _, image in _read_grey(a.images)]
+    if len({image.shape for image in images}) != 1:
+        raise UsageError("the images differ in size: give images of one camera mode")
+    try:
+        camera, rms, used = calibrate_charuco(images, spec)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    write_text(a.out, camera.to_toml())
+    print(f"{a.out}: {used} of {len(images)} views, RMS reprojection {rms:.3f} px, fx "
+          f"{camera.fx:.1f} fy {camera.fy:.1f} cx {camera.cx:.1f} cy {camera.cy:.1f}")  # fmt: skip
+    return EXIT_OK
+
+
+def cmd_track(a: argparse.Namespace) -> int:
+    import cv2
+    import numpy as np
+
+    from ..teleop.camera import load_camera
+    from ..teleop.tracker import HandleTracker
+
+    camera = load_camera(a.camera)
+    tracker = HandleTracker(_handle(a), camera, alpha=a.alpha)
+    print("image  x y z (mm)  rotation vector (deg)  tags  reprojection (px)  latency (ms)")
+    for k, (path, image) in enumerate(_read_grey(a.images)):
+        if image.shape != (camera.height, camera.width):
+            raise UsageError(f"{path}: {image.shape[1]}x{image.shape[0]}, the camera file says "
+                             f"{camera.width}x{camera.height}")  # fmt: skip
+        pose = tracker.update(image, k / a.fps)
+        if pose is None:
+            print(f"{path}  not found")
+            continue
+        m = pose.measurement
+        position, rotation = (m.position, m.rotation) if a.raw else (pose.position, pose.rotation)
+        rvec = np.degrees(cv2.Rodrigues(rotation)[0].ravel())
+        xyz = " ".join(f"{v * 1000:.2f}" for v in position)
+        print(f"{path}  {xyz}  {' '.join(f'{v:.2f}' for v in rvec)}  "
+              f"{','.join(map(str, m.tag_ids))}  {m.reprojection_px:.3f}  "
+              f"{pose.latency_s * 1000:.1f}")  # fmt: skip
+    return EXIT_OK
+
+
+def cmd_bench(a: argparse.Namespace) -> int:
+    from aharobot.bench import teleop_accuracy as bench
+
+    settings = bench.QUICK if a.quick else bench.Settings()
+    progress = bench.Progress(quiet=a.quiet)
+    write = progress_writer()
+    progress.say = lambda text: write(text, final=True)  # type: ignore[method-assign]
+    if a.quiet:
+        progress.say = lambda text: None  # type: ignore[method-assign]
+    command = "aha teleop bench" + (" --quick" if a.quick else "")
+    bench.run(Path(a.out), settings, progress, command)
+    sys.stdout.write((Path(a.out) / "report.md").read_text())
+    return EXIT_OK
+
+
+def _handle_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--handle", default=DEFAULT_HANDLE, help="handle of handles.toml: "
+                   f"handle26 or handle6 ({DEFAULT_HANDLE})")  # fmt: skip
+    p.add_argument("--first-id", type=TAG_ID, help="renumber the tags from this id "
+                   "(a second handle of the same shape; default: handles.toml's)")  # fmt: skip
+
+
+def register(commands: Commands) -> None:
+    teleop = commands.add(
+        "teleop",
+        "the teleoperation handle: tags to print, camera, tracking, accuracy bench",
+        "A handle with ArUco tags on its faces is tracked by a camera (6-D pose, filtered).",
+        EXAMPLES,
+        lambda a: _usage(teleop),
+        uses_port=False,
+    )
+    sub = teleop.add_subparsers(dest="teleop_command", metavar="ACTION")
+
+    def action(name: str, summary: str, handler) -> argparse.ArgumentParser:
+        p = sub.add_parser(
+            name,
+            help=summary,
+            description=f"{summary[0].upper()}{summary[1:]}.\n\nexamples:\n{EXAMPLES}",
+            epilog=EPILOG,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        p.set_defaults(handler=handler)
+        return p
+
+    p = action("layout", "write the handle's tags as a true-scale SVG with cut lines", cmd_layout)
+    _handle_options(p)
+    p.add_argument("--out", required=True, metavar="SVG", help="output file")
+    p = action("camera", "write a pinhole camera TOML from a field of view", cmd_camera)
+    p.add_argument("--width", type=PIXELS, required=True, help="image width, px")
+    p.add_argument("--height", type=PIXELS, required=True, help="image height, px")
+    p.add_argument("--hfov", type=HFOV_DEG, default=70.0, help="horizontal field of view, deg (70)")
+    p.add_argument("--out", required=True, metavar="TOML", help="output file")
+    p = action("calibrate-camera", "camera intrinsics from images of a ChArUco board",
+               cmd_calibrate_camera)  # fmt: skip
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="board images (3 or more views)")
+    p.add_argument("--squares", default="7x5", help="board squares COLUMNSxROWS (7x5)")
+    p.add_argument("--square-mm", type=MILLIMETRES, default=30.0, help="square side, mm (30)")
+    p.add_argument("--marker-mm", type=MILLIMETRES, default=22.0, help="marker side, mm (22)")
+    p.add_argument("--out", required=True, metavar="TOML", help="output file")
+    p = action("track", "the handle's pose in each image file (camera frame)", cmd_track)
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="frames, in time order")
+    p.add_argument("--camera", required=True, metavar="TOML", help="camera intrinsics file")
+    _handle_options(p)
+    p.add_argument("--fps", type=FPS, default=30.0, help="frame rate of the images (30)")
+    p.add_argument("--alpha", type=Number(0.0, 1.0), default=0.1,
+                   help="filter: fraction of each new pose taken in, (0, 1] (0.1)")  # fmt: skip
+    p.add_argument("--raw", action="store_true", help="print the unfiltered poses")
+    p = action("bench", "tracking accuracy and rate on simulated images", cmd_bench)
+    p.add_argument("--out", default="bench/results/teleop", metavar="DIR", help="output folder")
+    p.add_argument("--quick", action="store_true", help="a few frames only (a smoke test)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+
+
+def _usage(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return EXIT_USAGE
