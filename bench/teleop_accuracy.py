@@ -173,13 +173,14 @@ def _plots(out: Path, rotation: dict, resolution: dict) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for name, run in rotation[f"{FULL_HD[0]}x{FULL_HD[1]}"].items():
+    size = next(iter(rotation))  # the first resolution (1920x1080 unless told otherwise)
+    for name, run in rotation[size].items():
         axes[0].plot(run["yaw_deg"], np.array(run["position_err_m"]) * 1000, label=name)
         axes[1].plot(run["yaw_deg"], np.degrees(run["rotation_err_rad"]), label=name)
     axes[0].set_ylabel("position error (mm)")
     axes[1].set_ylabel("rotation error (deg)")
     axes[1].set_xlabel("turn on the plate (deg)")
-    axes[0].set_title("SIMULATED 1920x1080, 0.5 m: unfiltered pose error per frame")
+    axes[0].set_title(f"SIMULATED {size}, {ROTATION_DISTANCE_M} m: unfiltered pose error per frame")
     axes[0].legend()
     fig.tight_layout()
     fig.savefig(out / "rotation.png", dpi=100)

@@ -40,22 +40,28 @@ def matrix_from_quat(q: np.ndarray) -> np.ndarray:
     ])  # fmt: skip
 
 
-def slerp(q0: np.ndarray, q1: np.ndarray, fraction: float) -> np.ndarray:
-    """The unit quaternion `fraction` of the way from q0 to q1 along the shorter arc."""
+def _arc(q0: np.ndarray, q1: np.ndarray) -> tuple[np.ndarray, float]:
+    """q1 in q0's hemisphere, and the angle between them on the unit sphere (atan2: exact
+    also for nearly equal quaternions, where arccos of the dot product loses digits)."""
     dot = float(np.dot(q0, q1))
     if dot < 0.0:
         q1, dot = -q1, -dot
-    if dot > 0.9995:  # nearly equal: the arc is a line, and sin(angle) would underflow
+    return q1, float(np.arctan2(np.linalg.norm(q1 - dot * q0), dot))
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, fraction: float) -> np.ndarray:
+    """The unit quaternion `fraction` of the way from q0 to q1 along the shorter arc."""
+    q1, angle = _arc(q0, q1)
+    if angle < 1e-9:  # equal to the last digits: sin(angle) would divide 0 by 0
         q = q0 + fraction * (q1 - q0)
     else:
-        angle = np.arccos(dot)
         q = (np.sin((1 - fraction) * angle) * q0 + np.sin(fraction * angle) * q1) / np.sin(angle)
     return q / np.linalg.norm(q)
 
 
 def rotation_angle(q0: np.ndarray, q1: np.ndarray) -> float:
     """The angle in rad of the rotation between two unit quaternions."""
-    return 2.0 * float(np.arccos(min(1.0, abs(float(np.dot(q0, q1))))))
+    return 2.0 * _arc(q0, q1)[1]
 
 
 class PoseFilter:

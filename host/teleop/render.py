@@ -130,3 +130,30 @@ def render_handle(
         rng = rng or np.random.default_rng(0)
         image += rng.normal(0.0, scene.noise_sigma, image.shape).astype(np.float32)
     return np.clip(np.round(image), 0, 255).astype(np.uint8)
+
+
+def render_board(
+    board_image: np.ndarray,
+    board_size_m: tuple[float, float],
+    camera: CameraIntrinsics,
+    rotation: np.ndarray,
+    translation: np.ndarray,
+    background: float = 110.0,
+) -> np.ndarray:
+    """A grey uint8 image of a flat printed board (e.g. ChArUco's generateImage) whose
+    top-left corner is the board frame's origin, x along its rows, y down its columns
+    (OpenCV's board convention), at (rotation, translation) in the camera frame."""
+    width_m, height_m = board_size_m
+    plane = np.array([[0.0, 0.0, 0.0], [width_m, 0.0, 0.0],
+                      [width_m, height_m, 0.0], [0.0, height_m, 0.0]])  # fmt: skip
+    corners = project(camera, plane @ rotation.T + translation)
+    rows, cols = board_image.shape[:2]
+    source = np.float32([[-0.5, -0.5], [cols - 0.5, -0.5], [cols - 0.5, rows - 0.5],
+                         [-0.5, rows - 0.5]])  # fmt: skip
+    homography = cv2.getPerspectiveTransform(source, np.float32(corners))
+    size = (camera.width, camera.height)
+    texture = board_image.astype(np.float32)
+    colour = cv2.warpPerspective(texture, homography, size, flags=cv2.INTER_AREA)
+    cover = cv2.warpPerspective(np.ones_like(texture), homography, size, flags=cv2.INTER_AREA)
+    image = background * (1.0 - cover) + colour
+    return np.clip(np.round(image), 0, 255).astype(np.uint8)
