@@ -11,6 +11,8 @@
    spread of repeated measurements.
 3. rate: frames/s of HandleTracker.update at 1920x1080 and 640x360 (the rotation frames).
 Writes report.md (the tables), results.json, rotation.png and resolution.png.
+`--readme` copies the committed report's tables into host/teleop/README.md (between its
+generated markers, as bench/readme.py does for README.md).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from aharobot.bench import readme
 from aharobot.teleop.camera import CameraIntrinsics
 from aharobot.teleop.filter import quat_from_matrix, rotation_angle
 from aharobot.teleop.geometry import HandleModel, load_handle
@@ -38,6 +41,8 @@ ROTATION_ELEVATION_DEG = 20.0  # the camera looks down on the plate at this angl
 ROTATION_TILT_DEG = 15.0  # the handle leans on the plate (a hand rarely holds it upright)
 RESOLUTION_DISTANCE_M = 0.8
 STEP_M = 0.001
+RESULTS = readme.REPO_ROOT / "bench" / "results" / "teleop"
+TELEOP_README = readme.REPO_ROOT / "host" / "teleop" / "README.md"
 
 
 @dataclass
@@ -97,20 +102,22 @@ def rotation_experiment(model: HandleModel, size, settings: Settings, progress: 
     tracker = HandleTracker(model, camera)
     rng = np.random.default_rng(settings.seed)
     yaws = np.linspace(0.0, 2 * np.pi, settings.rotation_frames, endpoint=False)
-    position_err, rotation_err, tags, latency = [], [], [], []
+    position_err, rotation_err, tags, latency, cpu = [], [], [], [], []
     for k, yaw in enumerate(yaws):
         rotation, position = plate_pose(yaw, ROTATION_DISTANCE_M)
         image = render_handle(model, camera, rotation, position, SCENE, rng)
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         pose = tracker.update(image, k / 30.0)
         latency.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
         found = pose_errors(tracker, image, rotation, position) if pose else None
         position_err.append(found[0] if found else np.nan)
         rotation_err.append(found[1] if found else np.nan)
         tags.append(len(found[2].tag_ids) if found else 0)
     progress.say(f"rotation {model.name} {size[0]}x{size[1]}: {len(yaws)} frames")
     return {"yaw_deg": np.degrees(yaws).tolist(), "position_err_m": position_err,
-            "rotation_err_rad": rotation_err, "tags": tags, "latency_s": latency}  # fmt: skip
+            "rotation_err_rad": rotation_err, "tags": tags, "latency_s": latency,
+            "cpu_s": cpu}  # fmt: skip
 
 
 def summary(run: dict) -> dict:
@@ -132,6 +139,7 @@ def summary(run: dict) -> dict:
         "mean_tags": float(np.mean(run["tags"])),
         "fps": float(1.0 / latency.mean()),
         "latency_median_ms": float(np.median(latency) * 1000.0),
+        "cpu_fps": float(1.0 / np.mean(run["cpu_s"])),
     }
 
 
@@ -215,8 +223,9 @@ def _report(rotation: dict, resolution: dict, command: str) -> str:
         f"deg above the plate, handle leaning {ROTATION_TILT_DEG:g} deg)",
         "",
         "| image | handle | found | tags used | position mean / p95 / max (mm) | "
-        "rotation mean / p95 / max (deg) | frames/s | median latency (ms) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "rotation mean / p95 / max (deg) | frames/s (wall) | median latency (ms) | "
+        "frames/s (CPU time) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for size, runs in rotation.items():
         for name, run in runs.items():
@@ -226,7 +235,7 @@ def _report(rotation: dict, resolution: dict, command: str) -> str:
                 f"| {size} | {name} | {s['found']:.0%} | {s['mean_tags']:.1f} | "
                 f"{p['mean']:.2f} / {p['p95']:.2f} / {p['max']:.2f} | "
                 f"{r['mean']:.2f} / {r['p95']:.2f} / {r['max']:.2f} | {s['fps']:.0f} | "
-                f"{s['latency_median_ms']:.1f} |"
+                f"{s['latency_median_ms']:.1f} | {s['cpu_fps']:.0f} |"
             )
     lines.append("")
     for size, runs in rotation.items():
@@ -274,10 +283,15 @@ QUICK = Settings(rotation_frames=12, resolution_steps=2, repeats=2)
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m aharobot.bench.teleop_accuracy",
                                 description=__doc__.split("\n\n")[0])  # fmt: skip
-    p.add_argument("--out", default="bench/results/teleop", help="output folder")
+    p.add_argument("--out", default=str(RESULTS), help="output folder")
     p.add_argument("--quick", action="store_true", help="a few frames only (a smoke test)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--readme", action="store_true",
+                   help="only copy the report's tables into host/teleop/README.md")  # fmt: skip
     a = p.parse_args(argv)
+    if a.readme:
+        TELEOP_README.write_text(readme.render(TELEOP_README.read_text()))
+        return 0
     command = "aha teleop bench" + (" --quick" if a.quick else "")
     run(Path(a.out), QUICK if a.quick else Settings(), Progress(a.quiet), command)
     sys.stdout.write((Path(a.out) / "report.md").read_text())

@@ -83,3 +83,13 @@ def test_svg_is_true_scale_and_its_tags_decode(name: str) -> None:
     for c in corners:
         side = np.linalg.norm(c[0, 1] - c[0, 0])
         assert side == pytest.approx(tag_mm * px_per_mm, abs=2.0)
+
+
+@pytest.mark.parametrize(("name", "at_least"), [("handle26", 3), ("handle6", 1)])
+def test_tags_within_60_degrees_of_any_view_from_above_the_grip(name, at_least) -> None:
+    normals = np.array([f.normal for f in load_handle(name).tagged.values()])
+    views = np.random.default_rng(0).normal(size=(5000, 3))
+    views /= np.linalg.norm(views, axis=1, keepdims=True)
+    views = views[views[:, 2] >= 0.0]
+    facing = ((views @ normals.T) > np.cos(np.radians(60.0))).sum(axis=1)
+    assert facing.min() == at_least
