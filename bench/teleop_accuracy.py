@@ -88,13 +88,10 @@ def plate_pose(yaw_rad: float, distance_m: float) -> tuple[np.ndarray, np.ndarra
     return rotation, np.array([0.0, 0.0, distance_m])
 
 
-def pose_errors(tracker: HandleTracker, image: np.ndarray, rotation, position):
-    """(position error m, rotation error rad) of the unfiltered pose, or None if lost."""
-    m = tracker.measure(image)
-    if m is None:
-        return None
+def pose_errors(m, rotation: np.ndarray, position: np.ndarray) -> tuple[float, float]:
+    """(position error m, rotation error rad) of an unfiltered pose (a Measurement)."""
     angle = rotation_angle(quat_from_matrix(m.rotation), quat_from_matrix(rotation))
-    return float(np.linalg.norm(m.position - position)), angle, m
+    return float(np.linalg.norm(m.position - position)), angle
 
 
 def rotation_experiment(model: HandleModel, size, settings: Settings, progress: Progress) -> dict:
@@ -110,10 +107,10 @@ def rotation_experiment(model: HandleModel, size, settings: Settings, progress: 
         pose = tracker.update(image, k / 30.0)
         latency.append(time.perf_counter() - start)
         cpu.append(time.process_time() - start_cpu)
-        found = pose_errors(tracker, image, rotation, position) if pose else None
-        position_err.append(found[0] if found else np.nan)
-        rotation_err.append(found[1] if found else np.nan)
-        tags.append(len(found[2].tag_ids) if found else 0)
+        errors = pose_errors(pose.measurement, rotation, position) if pose else (np.nan, np.nan)
+        position_err.append(errors[0])
+        rotation_err.append(errors[1])
+        tags.append(len(pose.measurement.tag_ids) if pose else 0)
     progress.say(f"rotation {model.name} {size[0]}x{size[1]}: {len(yaws)} frames")
     return {"yaw_deg": np.degrees(yaws).tolist(), "position_err_m": position_err,
             "rotation_err_rad": rotation_err, "tags": tags, "latency_s": latency,
