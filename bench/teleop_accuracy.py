@@ -234,13 +234,20 @@ def _report(rotation: dict, resolution: dict, command: str) -> str:
                 f"{r['mean']:.2f} / {r['p95']:.2f} / {r['max']:.2f} | {s['fps']:.0f} | "
                 f"{s['latency_median_ms']:.1f} | {s['cpu_fps']:.0f} |"
             )
-    lines.append("")
+    lines += [
+        "",
+        "Error of the 26-faced handle / error of the cube (below 1: the 26-faced is better; "
+        "0.2 would be the 80 % cut):",
+        "",
+        "| image | error | mean | p95 | max |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for size, runs in rotation.items():
         six, many = summary(runs["handle6"]), summary(runs["handle26"])
         for what in ("position_mm", "rotation_deg"):
-            ratio = many[what]["mean"] / six[what]["mean"]
-            lines.append(f"- {size}: the 26-faced handle's mean {what.split('_')[0]} error is "
-                         f"{ratio:.2f} x the cube's ({1.0 - ratio:+.0%} reduction)")  # fmt: skip
+            ratios = [many[what][k] / six[what][k] for k in ("mean", "p95", "max")]
+            lines.append(f"| {size} | {what.split('_')[0]} | "
+                         + " | ".join(f"{r:.2f}" for r in ratios) + " |")  # fmt: skip
     lines += [
         "",
         f"## 1 mm steps at {RESOLUTION_DISTANCE_M} m, 1920x1080",
