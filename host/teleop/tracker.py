@@ -3,7 +3,8 @@
 Per frame: detect the tags (cv2.aruco.ArucoDetector, corners refined to sub-pixel), keep
 the handle's tags, take the `max_tags` largest in the image, start from the best of
 several guesses (a joint SQPnP of all their corners, IPPE on each tag alone, both of its
-two solutions, and the previous pose), refine all corners jointly with Levenberg-Marquardt
+two solutions, and the previous pose; among guesses that fit equally well up to noise,
+the one nearest the previous pose), refine all corners jointly with Levenberg-Marquardt
 (solvePnPRefineLM), drop the tag with the worst reprojection error while it exceeds
 `max_reprojection_px` (and take the next largest instead), then filter (filter.py).
 
@@ -26,6 +27,9 @@ from .geometry import TAG_CORNER_SIGNS, HandleModel
 DEFAULT_MAX_TAGS = 4  # the 4 largest tags in view enter the pose
 DEFAULT_MAX_REPROJECTION_PX = 2.0  # a tag this far off the fitted pose is an outlier
 DEFAULT_LOST_RESET_S = 0.5  # unseen longer than this: the filter restarts from scratch
+# Initial guesses whose RMS error is within TIE_FACTOR x the best + TIE_PX fit equally well.
+TIE_FACTOR = 1.5
+TIE_PX = 0.3
 
 
 @dataclass(frozen=True)
@@ -94,11 +98,12 @@ class HandleTracker:
     def update(self, image: np.ndarray, t: float) -> HandlePose | None:
         """The filtered pose at time t (s), or None when the handle is not found."""
         start = time.perf_counter()
+        if self._last_seen_t is not None and t - self._last_seen_t > self.lost_reset_s:
+            self.filter.reset()  # and the last pose no longer breaks ties between fits
+            self._last = None
         measurement = self.measure(image)
         if measurement is None:
             return None
-        if self._last_seen_t is not None and t - self._last_seen_t > self.lost_reset_s:
-            self.filter.reset()
         self._last_seen_t = t
         position, quaternion = self.filter.update(
             measurement.position, quat_from_matrix(measurement.rotation)
@@ -139,8 +144,15 @@ class HandleTracker:
     def _fit(self, chosen: list[int], found: dict[int, np.ndarray]) -> tuple[np.ndarray, ...]:
         objects = self.model.object_points(chosen)
         pixels = np.concatenate([found[i] for i in chosen])
-        best = min(self._guesses(chosen, found, objects, pixels),
-                   key=lambda g: self._rms(objects, pixels, *g))  # fmt: skip
+        guesses = self._guesses(chosen, found, objects, pixels)
+        errors = [self._rms(objects, pixels, *g) for g in guesses]
+        best = guesses[int(np.argmin(errors))]
+        if self._last is not None:
+            # Fits as good as the best up to noise (one small tag's two mirror poses): take
+            # the one nearest the last pose, so the pose does not flip between frames.
+            near = [g for g, e in zip(guesses, errors, strict=True)
+                    if e <= TIE_FACTOR * min(errors) + TIE_PX]  # fmt: skip
+            best = min(near, key=self._turn_from_last)
         rvec, tvec = cv2.solvePnPRefineLM(objects, pixels, self._matrix, self._dist,
                                           best[0].copy(), best[1].copy())  # fmt: skip
         return rvec, tvec
@@ -165,6 +177,11 @@ class HandleTracker:
         if self._last is not None:
             guesses.append((cv2.Rodrigues(self._last.rotation)[0], self._last.position[:, None]))
         return guesses
+
+    def _turn_from_last(self, guess: tuple[np.ndarray, np.ndarray]) -> float:
+        assert self._last is not None
+        relative = cv2.Rodrigues(guess[0])[0] @ self._last.rotation.T
+        return float(np.arccos(np.clip((np.trace(relative) - 1.0) / 2.0, -1.0, 1.0)))
 
     def _rms(self, objects: np.ndarray, pixels: np.ndarray, rvec, tvec) -> float:
         projected, _ = cv2.projectPoints(objects, rvec, tvec, self._matrix, self._dist)
