@@ -129,3 +129,12 @@ def test_bench_writes_its_tables_and_plots(tmp_path: Path) -> None:
     assert set(runs) == set(teleop_accuracy.HANDLES)
     assert all(len(run["position_err_m"]) == 3 for run in runs.values())
     assert "frames/s" in (tmp_path / "report.md").read_text()
+
+
+def test_the_cli_loads_without_opencv_or_numpy() -> None:
+    import subprocess
+    import sys
+
+    code = "import sys, aharobot.cli.main; print(sorted({'cv2', 'numpy'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
