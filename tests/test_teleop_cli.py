@@ -35,6 +35,7 @@ def test_layout_writes_the_sheet(capsys, tmp_path: Path) -> None:
         (["teleop", "track", "--camera", "missing.toml", "a.png"], "missing.toml"),
         (["teleop", "calibrate-camera", "missing.png", "--out", "c.toml"], "cannot read image"),
         (["teleop", "calibrate-camera", "a.png", "--squares", "7", "--out", "c.toml"], "7x5"),
+        (["teleop", "calibrate-camera", "a.png", "--squares", "1x5", "--out", "c.toml"], "7x5"),
         (["teleop", "track", "--camera", "c.toml", "a.png", "--alpha", "0"], "--alpha"),
         (["teleop", "frobnicate"], "invalid choice"),
     ],
@@ -89,8 +90,9 @@ def test_track_prints_the_pose_of_each_image(capsys, tmp_path: Path) -> None:
 
 
 def board_views(spec: CharucoBoardSpec, count: int) -> list[np.ndarray]:
-    size = (spec.squares_x * spec.square_m, spec.squares_y * spec.square_m)
-    board = spec.board().generateImage((spec.squares_x * 60, spec.squares_y * 60), marginSize=0)
+    columns, rows = spec.squares
+    size = (columns * spec.square_m, rows * spec.square_m)
+    board = spec.board().generateImage((columns * 60, rows * 60), marginSize=0)
     tilts = [(0.3, 0.0), (-0.3, 0.0), (0.0, 0.4), (0.0, -0.4), (0.25, 0.3), (-0.2, -0.35)]
     views = []
     for k, (rx, ry) in enumerate(tilts[:count]):

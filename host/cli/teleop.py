@@ -75,11 +75,14 @@ def cmd_calibrate_camera(a: argparse.Namespace) -> int:
 
     try:
         columns, rows = (int(v) for v in a.squares.lower().split("x"))
+        if not (2 <= columns <= 100 and 2 <= rows <= 100):
+            raise ValueError
     except ValueError:
-        raise UsageError(f"--squares {a.squares!r}: give COLUMNSxROWS, e.g. 7x5") from None
+        raise UsageError(f"--squares {a.squares!r}: give COLUMNSxROWS, 2 to 100 each, "
+                         "e.g. 7x5") from None  # fmt: skip
     if a.marker_mm >= a.square_mm:
         raise UsageError("--marker-mm must be smaller than --square-mm")
-    spec = CharucoBoardSpec(columns, rows, a.square_mm / 1000.0, a.marker_mm / 1000.0)
+    spec = CharucoBoardSpec((columns, rows), a.square_mm / 1000.0, a.marker_mm / 1000.0)
     images = [image for _, image in _read_grey(a.images)]
     if len({image.shape for image in images}) != 1:
         raise UsageError("the images differ in size: give images of one camera mode")

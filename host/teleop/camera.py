@@ -87,8 +87,7 @@ def load_camera(path: str | Path) -> CameraIntrinsics:
 
 @dataclass(frozen=True)
 class CharucoBoardSpec:
-    squares_x: int = 7
-    squares_y: int = 5
+    squares: tuple[int, int] = (7, 5)  # columns, rows
     square_m: float = 0.030
     marker_m: float = 0.022
     dictionary: str = "DICT_4X4_50"
@@ -98,7 +97,7 @@ class CharucoBoardSpec:
 
         dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
         return cv2.aruco.CharucoBoard(
-            (self.squares_x, self.squares_y), self.square_m, self.marker_m, dictionary
+            self.squares, self.square_m, self.marker_m, dictionary
         )
 
 
