@@ -26,23 +26,26 @@ HFOV_DEG = Number(1.0, 179.0)
 MILLIMETRES = Number(0.0, 1000.0)
 FPS = Number(0.0, 10000.0)
 TAG_ID = count(0, 999)
+DICTIONARY_SIZE = 50  # DICT_4X4_50, the dictionary of handles.toml
 
 
 def _handle(a: argparse.Namespace):
     from ..teleop.geometry import load_handle
 
     try:
-        return load_handle(a.handle, a.first_id)
+        model = load_handle(a.handle, a.first_id)
     except KeyError as exc:
         raise UsageError(str(exc.args[0])) from None
+    if model.tag_ids[-1] >= DICTIONARY_SIZE:
+        raise UsageError(f"--first-id {a.first_id}: {model.dictionary} has ids 0-"
+                         f"{DICTIONARY_SIZE - 1} only")  # fmt: skip
+    return model
 
 
 def cmd_layout(a: argparse.Namespace) -> int:
     from ..teleop.layout import layout_svg
 
     model = _handle(a)
-    if a.first_id is not None and a.first_id + len(model.tag_ids) > 50:
-        raise UsageError(f"--first-id {a.first_id}: {model.dictionary} has ids 0-49 only")
     write_text(a.out, layout_svg(model))
     face = model.tagged[model.tag_ids[0]]
     print(f"{a.out}: {len(model.tag_ids)} tags {model.tag_ids[0]}-{model.tag_ids[-1]}, "
