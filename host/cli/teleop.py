@@ -26,19 +26,20 @@ HFOV_DEG = Number(1.0, 179.0)
 MILLIMETRES = Number(0.0, 1000.0)
 FPS = Number(0.0, 10000.0)
 TAG_ID = count(0, 999)
-DICTIONARY_SIZE = 50  # DICT_4X4_50, the dictionary of handles.toml
 
 
 def _handle(a: argparse.Namespace):
+    import cv2
+
     from ..teleop.geometry import load_handle
 
     try:
         model = load_handle(a.handle, a.first_id)
     except KeyError as exc:
         raise UsageError(str(exc.args[0])) from None
-    if model.tag_ids[-1] >= DICTIONARY_SIZE:
-        raise UsageError(f"--first-id {a.first_id}: {model.dictionary} has ids 0-"
-                         f"{DICTIONARY_SIZE - 1} only")  # fmt: skip
+    size = len(cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, model.dictionary)).bytesList)
+    if model.tag_ids[-1] >= size:
+        raise UsageError(f"--first-id {a.first_id}: {model.dictionary} has ids 0-{size - 1} only")
     return model
 
 
