@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Build the protocol fuzzers with clang (ASan + UBSan), seed them from the golden
-vectors and run each for a bounded time.
+"""Build the fuzzers with clang (ASan + UBSan), seed them from the golden vectors and
+run each for a bounded time: the protocol targets, and the board target (the app on
+the test fakes, driven by a script of host frames, servo behaviour and clock ticks).
 
     python firmware/fuzz/run_fuzz.py                 # 15 s per target (AHA_FUZZ_SECONDS)
     python firmware/fuzz/run_fuzz.py --seconds 300 --targets fuzz_frame_decoder
@@ -23,12 +24,19 @@ from pathlib import Path
 
 from cobs import cobs
 
+from aharobot.protocol.schema import default_schema
+
 REPO = Path(__file__).resolve().parents[2]
 FIRMWARE = REPO / "firmware"
 VECTORS = REPO / "protocol" / "vectors"
 DEFAULT_BUILD = REPO / "build" / "proto-fuzz"
-TARGETS = ("fuzz_frame_decoder", "fuzz_message_codec", "fuzz_cobs")
+TARGETS = ("fuzz_frame_decoder", "fuzz_message_codec", "fuzz_cobs", "fuzz_board")
 RECEIVER_BYTE = {"board": 0, "host": 1, "any": 2}  # the frame decoder target's first byte
+BOARD_HARNESS = Path(__file__).resolve().with_name("fuzz_board.cpp")
+# fuzz_board's first byte: bit 0 head role (else arm); its next four the clock's base,
+# here close to the 32-bit wrap so that every seed crosses it.
+BOARD_ROLES = {"arm": 0, "head": 1}
+BOARD_CLOCK_BASE = (0xFFFFFFFF - 2_000_000).to_bytes(4, "little")
 
 
 @dataclass
@@ -90,7 +98,62 @@ def seeds() -> dict[str, list[bytes]]:
     codec = [bytes([_message_id(v)]) + bytes.fromhex(v["payload"]) for v in good]
     bodies = [cobs.decode(w[:-1]) for w in wires]
     raw = [bytes.fromhex(v["raw"]) for v in reference["cobs"]]
-    return {"fuzz_frame_decoder": decoder, "fuzz_message_codec": codec, "fuzz_cobs": bodies + raw}
+    return {
+        "fuzz_frame_decoder": decoder,
+        "fuzz_message_codec": codec,
+        "fuzz_cobs": bodies + raw,
+        "fuzz_board": board_seeds(good, rejects),
+    }
+
+
+def board_ops() -> dict[str, int]:
+    """fuzz_board's opcodes, read from its `enum class Op` (one owner of the numbers)."""
+    source = BOARD_HARNESS.read_text()
+    body = source[source.index("enum class Op") : source.index("};", source.index("enum class Op"))]
+    names = re.findall(r"^\s*k(\w+)[,\s]", body, flags=re.MULTILINE)
+    return {name: code for code, name in enumerate(names) if name != "Count"}
+
+
+def board_seeds(good: list[dict], rejects: dict) -> list[bytes]:
+    """Scripts for fuzz_board: each golden frame to the board, as a message op and as raw
+    bytes, after a few ticks with or without SET_TORQUE on, then ticks; the rejected
+    frames as raw bytes; and one session of every frame in turn with the servos moving."""
+    op = board_ops()
+    messages = default_schema().messages
+    to_board = [v for v in good if messages[v["message"]].accepted_by("board")]
+    by_name = {v["name"]: v for v in good}
+
+    def message(vector: dict) -> bytes:
+        payload = bytes.fromhex(vector["payload"])
+        return bytes([op["Message"], _message_id(vector), len(payload)]) + payload
+
+    def raw_bytes(wire: bytes) -> bytes:
+        return bytes([op["RawBytes"], len(wire)]) + wire
+
+    def ticks(n: int) -> bytes:
+        return bytes([op["Tick"], n - 1])
+
+    torque_on = message(by_name["set_torque_all"])
+    seeds = []
+    for role in BOARD_ROLES.values():
+        head = bytes([role]) + BOARD_CLOCK_BASE + ticks(2)
+        # An op's length is one byte: longer frames stay out.
+        short = [v for v in to_board if len(bytes.fromhex(v["wire"])) < 256]
+        for vector in short:
+            for prologue in (b"", torque_on + ticks(2)):
+                seeds.append(head + prologue + message(vector) + ticks(8))
+                seeds.append(head + prologue + raw_bytes(bytes.fromhex(vector["wire"])) + ticks(8))
+        session = bytes([op["Plant"], 1]) + torque_on
+        session += b"".join(message(v) + ticks(4) for v in short)
+        seeds.append(head + session)
+    arm = bytes([BOARD_ROLES["arm"]]) + BOARD_CLOCK_BASE + ticks(2)
+    for reject in rejects["rejects"] + rejects["streams"]:
+        wire = bytes.fromhex(reject["wire"])
+        if reject["receiver"] == "board" and len(wire) < 256:
+            seeds.append(arm + raw_bytes(wire) + ticks(2))
+    return seeds
+
+
 
 
 def _message_id(vector: dict) -> int:

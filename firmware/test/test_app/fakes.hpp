@@ -4,7 +4,12 @@
 // host end that encodes requests and decodes the board's frames.
 #pragma once
 
+// The board fuzzer (firmware/fuzz) reuses these fakes without doctest: it defines
+// FAKE_REQUIRE before including this header.
+#ifndef FAKE_REQUIRE
 #include <doctest.h>
+#define FAKE_REQUIRE REQUIRE
+#endif
 #include <stdint.h>
 #include <string.h>
 
@@ -247,7 +252,7 @@ class Host final : public app::HostSink {
     raw.insert(raw.end(), data, data + len);
     for (size_t i = 0; i < len; ++i) {
       const auto r = decoder_.push(data[i]);
-      REQUIRE(r != proto::FrameDecoder::Result::kRejected);  // the board sends only valid frames
+      FAKE_REQUIRE(r != proto::FrameDecoder::Result::kRejected);  // the board sends only valid frames
       if (r == proto::FrameDecoder::Result::kMessage) received.push_back(decoder_.message());
     }
     return true;
@@ -257,7 +262,7 @@ class Host final : public app::HostSink {
   Bytes frame(const M& msg) {
     uint8_t buf[proto::kMaxWireBytes];
     const size_t n = proto::encode_frame(msg, seq++, buf, sizeof buf);
-    REQUIRE(n > 0);
+    FAKE_REQUIRE(n > 0);
     return Bytes(buf, buf + n);
   }
 
