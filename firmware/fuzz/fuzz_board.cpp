@@ -36,7 +36,7 @@ namespace {
 // Ticks a servo must have heard the bus, and its joint been off, before it must be off.
 constexpr uint32_t kSettleTicks = 3;
 // Bounds of one input, so that every run stays short.
-constexpr uint32_t kMaxTicks = 3000;
+constexpr uint32_t kMaxTicks = 1000;
 // Ids on the fake bus: the arm's and the head's defaults and one spare, on either role,
 // so that a JOINT_CONFIG can move a joint to servos that answer.
 constexpr uint8_t kBusIds[] = {1, 2, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 20};
@@ -48,7 +48,7 @@ enum class Op : uint8_t {
   kTick,         // n: 1 + n % 8 ticks; n >= 0xF8: one late tick (a gap of 20 periods)
   kMessage,      // id, length, payload: a message to the board, framed by the harness
   kRawBytes,     // length, bytes: straight onto the host link
-  kServoState,   // servo, flags (1 deaf, 2 mute), error byte
+  kServoState,   // servo (see servo_at), flags (1 deaf, 2 mute), error byte
   kServoReading, // servo, u16: its position, or a raw override from 4096 on
   kGarble,       // n: the next n reads of the servo link have one byte flipped
   kReset,        // storage damage byte; the board restarts, the servos keep their state
@@ -124,7 +124,8 @@ class Harness {
     options_.boot_id = 0x1234;
     options_.watchdog_action = (flags & 2u) != 0 ? app::WatchdogAction::kTorqueOff
                                                  : app::WatchdogAction::kHold;
-    options_.fault_ticks = static_cast<uint8_t>(1u + ((flags >> 2) & 3u));
+    const uint8_t fault_ticks = static_cast<uint8_t>((flags >> 2) & 3u);
+    options_.fault_ticks = fault_ticks == 0 ? app::BoardOptions().fault_ticks : fault_ticks;
     options_.telemetry_divider = static_cast<uint8_t>((flags >> 4) & 3u);
     options_.health_period_ms = (flags & 0x40u) != 0 ? 100 : 0;
     clock_.t = in.u32();  // any base: the board's clock arithmetic must wrap
@@ -209,7 +210,26 @@ class Harness {
     if (board_) check();
   }
 
-  fake::Servo& servo_at(uint8_t k) { return bus_.servos.at(kBusIds[k % kBusCount]); }
+  // Servo k: below 128 the k-th (modulo) servo of the board's table, so that most
+  // choices hit a servo the board drives; from 128, or before the first boot, any on the
+  // bus.
+  fake::Servo& servo_at(uint8_t k) {
+    if (board_ && k < 128) {
+      const app::JointTable& t = board_->table();
+      uint8_t ids[proto::kMaxServos];
+      uint8_t n = 0;
+      for (uint8_t j = 0; j < t.count; ++j) {
+        for (uint8_t i = 0; i < t.joints[j].cfg.motors_count && n < proto::kMaxServos; ++i) {
+          ids[n++] = t.joints[j].cfg.motors[i].servo_id;
+        }
+      }
+      if (n != 0) {
+        auto it = bus_.servos.find(ids[k % n]);
+        if (it != bus_.servos.end()) return it->second;
+      }
+    }
+    return bus_.servos.at(kBusIds[k % kBusCount]);
+  }
 
   void damage_storage(uint8_t b) {
     if (b == 0) return;

@@ -13,6 +13,7 @@ input is kept under <build>/artifacts/), 2 when clang or cmake is missing.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import re
@@ -24,6 +25,8 @@ from pathlib import Path
 
 from cobs import cobs
 
+from aharobot.protocol.boards import default_boards
+from aharobot.protocol.codec import default_codec
 from aharobot.protocol.schema import default_schema
 
 REPO = Path(__file__).resolve().parents[2]
@@ -37,6 +40,8 @@ BOARD_HARNESS = Path(__file__).resolve().with_name("fuzz_board.cpp")
 # here close to the 32-bit wrap so that every seed crosses it.
 BOARD_ROLES = {"arm": 0, "head": 1}
 BOARD_CLOCK_BASE = (0xFFFFFFFF - 2_000_000).to_bytes(4, "little")
+# Servo ops below 128 pick the k-th servo of the board's table.
+ARM_SERVOS = sum(len(joint.motors) for joint in default_boards()["arm"].joints)
 
 
 @dataclass
@@ -59,8 +64,9 @@ def missing_tools() -> list[str]:
     return [tool for tool in ("clang++", "cmake") if shutil.which(tool) is None]
 
 
-def build(build_dir: Path = DEFAULT_BUILD) -> Path:
-    """Configure and build the fuzz targets; returns the directory holding them."""
+def build(build_dir: Path = DEFAULT_BUILD, cmake_options: tuple[str, ...] = ()) -> Path:
+    """Configure and build the fuzz targets (with extra -D options, e.g. coverage);
+    returns the directory holding them."""
     configure = [
         "cmake",
         "-S",
@@ -71,6 +77,7 @@ def build(build_dir: Path = DEFAULT_BUILD) -> Path:
         "-DAHA_SANITIZE=ON",
         "-DCMAKE_CXX_COMPILER=clang++",
         "-DCMAKE_BUILD_TYPE=RelWithDebInfo",
+        *cmake_options,
     ]
     jobs = str(os.cpu_count() or 2)
     for cmd in (configure, ["cmake", "--build", str(build_dir), "--target", "fuzzers", "-j", jobs]):
@@ -114,46 +121,122 @@ def board_ops() -> dict[str, int]:
     return {name: code for code, name in enumerate(names) if name != "Count"}
 
 
+class BoardScript:
+    """fuzz_board's operations as bytes (the opcodes read from the harness)."""
+
+    def __init__(self) -> None:
+        self.op = board_ops()
+
+    def message(self, vector: dict) -> bytes:
+        return self.payload(_message_id(vector), bytes.fromhex(vector["payload"]))
+
+    def payload(self, msg_id: int, payload: bytes) -> bytes:
+        return bytes([self.op["Message"], msg_id, len(payload)]) + payload
+
+    def raw_bytes(self, wire: bytes) -> bytes:
+        return bytes([self.op["RawBytes"], len(wire)]) + wire
+
+    def ticks(self, n: int) -> bytes:
+        return bytes([self.op["Tick"], n - 1])
+
+    def servo(self, index: int, *, deaf: bool = False, mute: bool = False) -> bytes:
+        return bytes([self.op["ServoState"], index, int(deaf) | int(mute) << 1, 0])
+
+    def head(self, role: str) -> bytes:
+        return bytes([BOARD_ROLES[role]]) + BOARD_CLOCK_BASE + self.ticks(2)
+
+
+def board_frames(good: list[dict]) -> list[dict]:
+    """The golden frames a board accepts that fit an op (its length is one byte)."""
+    messages = default_schema().messages
+    return [
+        v
+        for v in good
+        if messages[v["message"]].accepted_by("board") and len(bytes.fromhex(v["wire"])) < 256
+    ]
+
+
+def per_joint(vector: dict, role: str) -> list[tuple[int, bytes]]:
+    """A golden frame that addresses one joint, re-addressed to each joint of the role's
+    default table (a per-motor list, MOTOR_DRIVE's PWMs, cut or repeated to the joint's
+    motors): (message id, payload) each."""
+    if "joint" not in vector["fields"]:
+        return []
+    codec = default_codec()
+    cls = codec.messages[vector["message"]]
+    out = []
+    for j, joint in enumerate(default_boards()[role].joints):
+        plain = dict(vector["fields"], joint=j)
+        if "pwm" in plain:
+            pwms = plain["pwm"]
+            plain["pwm"] = [pwms[i % len(pwms)] for i in range(len(joint.motors))]
+        message = codec.from_plain(cls, plain)
+        out.append((cls.SPEC.id, codec.encode_payload(message, validate=False)))
+    return out
+
+
 def board_seeds(good: list[dict], rejects: dict) -> list[bytes]:
     """Scripts for fuzz_board: each golden frame to the board, as a message op and as raw
-    bytes, after a few ticks with or without SET_TORQUE on, then ticks; the rejected
-    frames as raw bytes; and one session of every frame in turn with the servos moving."""
-    op = board_ops()
-    messages = default_schema().messages
-    to_board = [v for v in good if messages[v["message"]].accepted_by("board")]
-    by_name = {v["name"]: v for v in good}
-
-    def message(vector: dict) -> bytes:
-        payload = bytes.fromhex(vector["payload"])
-        return bytes([op["Message"], _message_id(vector), len(payload)]) + payload
-
-    def raw_bytes(wire: bytes) -> bytes:
-        return bytes([op["RawBytes"], len(wire)]) + wire
-
-    def ticks(n: int) -> bytes:
-        return bytes([op["Tick"], n - 1])
-
-    torque_on = message(by_name["set_torque_all"])
+    bytes, after a few ticks with or without SET_TORQUE on, then ticks; each frame that
+    addresses a joint re-addressed to each joint; on the arm, every ordered pair of
+    frames (those addressing a joint sent to its last joint), alone and while a servo is
+    away (deaf or mute) and back after them; the rejected frames as raw bytes; and one
+    session of every frame in turn with the servos moving."""
+    script = BoardScript()
+    frames = board_frames(good)
+    torque_on = script.message(next(v for v in good if v["name"] == "set_torque_all"))
     seeds = []
-    for role in BOARD_ROLES.values():
-        head = bytes([role]) + BOARD_CLOCK_BASE + ticks(2)
-        # An op's length is one byte: longer frames stay out.
-        short = [v for v in to_board if len(bytes.fromhex(v["wire"])) < 256]
-        for vector in short:
-            for prologue in (b"", torque_on + ticks(2)):
-                seeds.append(head + prologue + message(vector) + ticks(8))
-                seeds.append(head + prologue + raw_bytes(bytes.fromhex(vector["wire"])) + ticks(8))
-        session = bytes([op["Plant"], 1]) + torque_on
-        session += b"".join(message(v) + ticks(4) for v in short)
+    for role in BOARD_ROLES:
+        head = script.head(role)
+        for vector in frames:
+            wire = bytes.fromhex(vector["wire"])
+            for prologue in (b"", torque_on + script.ticks(2)):
+                seeds.append(head + prologue + script.message(vector) + script.ticks(8))
+                seeds.append(head + prologue + script.raw_bytes(wire) + script.ticks(8))
+            for msg_id, payload in per_joint(vector, role):
+                seeds.append(head + script.payload(msg_id, payload) + script.ticks(8))
+        session = bytes([script.op["Plant"], 1]) + torque_on
+        session += b"".join(script.message(v) + script.ticks(4) for v in frames)
         seeds.append(head + session)
-    arm = bytes([BOARD_ROLES["arm"]]) + BOARD_CLOCK_BASE + ticks(2)
+    head = script.head("arm")
+    ops = [_last_joint(v, "arm", script) for v in frames]
+    for k, (first, then) in enumerate(itertools.permutations(ops, 2)):
+        seeds.append(head + first + script.ticks(2) + then + script.ticks(4))
+        servo, deaf = k % ARM_SERVOS, (k // ARM_SERVOS) % 2 == 0
+        away = script.servo(servo, deaf=deaf, mute=not deaf)
+        seeds.append(
+            head + torque_on + script.ticks(2) + away + first + script.ticks(1) + then
+            + script.servo(servo) + script.ticks(8)
+        )
     for reject in rejects["rejects"] + rejects["streams"]:
         wire = bytes.fromhex(reject["wire"])
         if reject["receiver"] == "board" and len(wire) < 256:
-            seeds.append(arm + raw_bytes(wire) + ticks(2))
+            seeds.append(head + script.raw_bytes(wire) + script.ticks(2))
     return seeds
 
 
+def _last_joint(vector: dict, role: str, script: BoardScript) -> bytes:
+    addressed = per_joint(vector, role)
+    return script.payload(*addressed[-1]) if addressed else script.message(vector)
+
+
+def board_dictionary(good: list[dict]) -> list[bytes]:
+    """libFuzzer dictionary of fuzz_board: whole operations (each golden frame as a
+    message op, a servo going away and coming back, ticks), which mutations insert
+    between the operations of an input."""
+    script = BoardScript()
+    entries = [script.message(v) for v in board_frames(good)]
+    for index in range(ARM_SERVOS):
+        entries += [script.servo(index, deaf=True), script.servo(index, mute=True), script.servo(index)]
+    entries += [script.ticks(1), script.ticks(8), bytes([script.op["Tick"], 0xFF])]
+    return entries
+
+
+def write_dictionary(path: Path, entries: list[bytes]) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = ['"' + "".join(f"\\x{b:02x}" for b in entry) + '"' for entry in entries]
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
 
 def _message_id(vector: dict) -> int:
@@ -171,17 +254,33 @@ def _stat(log: str, name: str) -> int:
     return int(found[-1]) if found else 0
 
 
-def run_target(binary: Path, corpus_dir: Path, artifacts: Path, seconds: int) -> FuzzResult:
+def dictionaries() -> dict[str, list[bytes]]:
+    """libFuzzer dictionaries per target (only fuzz_board has one)."""
+    frames = json.loads((VECTORS / "frames.json").read_text())
+    return {"fuzz_board": board_dictionary(frames["frames"] + frames["variants"])}
+
+
+def run_target(
+    binary: Path, corpus_dir: Path, artifacts: Path, seconds: int, seed: int = 1
+) -> FuzzResult:
+    """Fuzzes one target for `seconds` from corpus_dir (which it grows), with its
+    dictionary if it has one; a failing input goes to artifacts/."""
     artifacts.mkdir(parents=True, exist_ok=True)
+    entries = dictionaries().get(binary.name)
+    dict_args = []
+    if entries:
+        dict_path = write_dictionary(corpus_dir.parent / f"{binary.name}.dict", entries)
+        dict_args.append(f"-dict={dict_path}")
     cmd = [
         str(binary),
         f"-max_total_time={seconds}",
         "-print_final_stats=1",
-        "-seed=1",
+        f"-seed={seed}",
         "-timeout=10",
         "-rss_limit_mb=2048",
         "-max_len=2048",
         f"-artifact_prefix={artifacts}/{binary.name}-",
+        *dict_args,
         str(corpus_dir),
     ]
     done = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=seconds + 120)

@@ -273,6 +273,23 @@ TEST_CASE("drive: a JOINT_CONFIG that rewires a driving joint leaves no servo po
   check_elbow(rig, {0, 0, 0, 0}, 0);
 }
 
+TEST_CASE("drive: RESTORE_DEFAULTS is refused busy while a joint drives") {
+  Rig rig;
+  app::Board& b = rig.make();
+  rig.ticks(1);
+  REQUIRE(fake::is_ack(rig.send(drive(kElbow, {100, -100, 100, -100}, 2000)), MsgId::kMotorDrive));
+  rig.ticks(2);
+  // Accepted, it would forget the drive with its servos' torque still on.
+  CHECK(fake::error_code(rig.send(proto::RestoreDefaults{})) == ErrorCode::kBusy);
+  rig.ticks(2);
+  check_elbow(rig, {100, -100, 100, -100}, 1);
+  CHECK((b.status_bits() & bs::kTorque) != 0);
+  REQUIRE(fake::is_ack(rig.send(drive(kElbow, {0, 0, 0, 0}, 0)), MsgId::kMotorDrive));
+  rig.ticks(2);
+  check_all_limp(rig);
+  CHECK(fake::is_ack(rig.send(proto::RestoreDefaults{}), MsgId::kRestoreDefaults));
+}
+
 TEST_CASE("mount sign: latched past 32 counts each way, kept by CLEAR_FAULT, cleared by new signs") {
   Rig rig;
   rig.options.telemetry_divider = 1;

@@ -111,7 +111,8 @@ void ServoJoints::rebuild_servos(bool probe_all) {
 
 bool ServoJoints::restore_defaults(proto::BoardRole role) {
   for (uint8_t j = 0; j < table_.count; ++j) {
-    if (ctl_[j].state() != control::JointState::Disabled) return false;
+    // A drive is torque too: the new table would forget it with its servos powered.
+    if (ctl_[j].state() != control::JointState::Disabled || drive_.driving(j)) return false;
   }
   const uint8_t before_count = table_.count;
   Wiring before[kMaxJoints];

@@ -26,7 +26,8 @@ class ServoJoints final : public JointGroup {
   // when probe_all); a servo that fails its probe faults its joint. Latched faults are
   // the caller's: they stay as they are.
   void apply_table(bool probe_all);
-  // The role's default table, unless a joint has torque (false: refused). A joint on the
+  // The role's default table, unless a joint has torque, closed loop or a drive (false:
+  // refused). A joint on the
   // same servos keeps its latched faults (the mount-sign lock only while its signs stay
   // too); a joint on other servos starts clean but for the e-stop latch.
   bool restore_defaults(proto::BoardRole role);
