@@ -23,11 +23,10 @@ import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from cobs import cobs
-
 from aharobot.protocol.boards import default_boards
 from aharobot.protocol.codec import default_codec
 from aharobot.protocol.schema import default_schema
+from cobs import cobs
 
 REPO = Path(__file__).resolve().parents[2]
 FIRMWARE = REPO / "firmware"
@@ -157,29 +156,37 @@ def board_frames(good: list[dict]) -> list[dict]:
 
 
 def per_joint(vector: dict, role: str) -> list[tuple[int, bytes]]:
-    """A golden frame that addresses one joint, re-addressed to each joint of the role's
+    """A golden frame that addresses joints, re-addressed to each joint of the role's
     default table (a per-motor list, MOTOR_DRIVE's PWMs, cut or repeated to the joint's
-    motors): (message id, payload) each."""
-    if "joint" not in vector["fields"]:
+    motors; a joint mask also to all joints, last): (message id, payload) each."""
+    fields = vector["fields"]
+    joints = default_boards()[role].joints
+    if "joint" in fields:
+        variants = []
+        for j, joint in enumerate(joints):
+            plain = dict(fields, joint=j)
+            if "pwm" in plain:
+                pwms = fields["pwm"]
+                plain["pwm"] = [pwms[i % len(pwms)] for i in range(len(joint.motors))]
+            variants.append(plain)
+    elif "joint_mask" in fields:
+        masks = [1 << j for j in range(len(joints))] + [0xFF]
+        variants = [dict(fields, joint_mask=mask) for mask in masks]
+    else:
         return []
     codec = default_codec()
     cls = codec.messages[vector["message"]]
-    out = []
-    for j, joint in enumerate(default_boards()[role].joints):
-        plain = dict(vector["fields"], joint=j)
-        if "pwm" in plain:
-            pwms = plain["pwm"]
-            plain["pwm"] = [pwms[i % len(pwms)] for i in range(len(joint.motors))]
-        message = codec.from_plain(cls, plain)
-        out.append((cls.SPEC.id, codec.encode_payload(message, validate=False)))
-    return out
+    return [
+        (cls.SPEC.id, codec.encode_payload(codec.from_plain(cls, plain), validate=False))
+        for plain in variants
+    ]
 
 
 def board_seeds(good: list[dict], rejects: dict) -> list[bytes]:
     """Scripts for fuzz_board: each golden frame to the board, as a message op and as raw
     bytes, after a few ticks with or without SET_TORQUE on, then ticks; each frame that
-    addresses a joint re-addressed to each joint; on the arm, every ordered pair of
-    frames (those addressing a joint sent to its last joint), alone and while a servo is
+    addresses joints re-addressed to each joint; on the arm, every ordered pair of
+    frames (those addressing joints sent to the last variant), alone and while a servo is
     away (deaf or mute) and back after them; the rejected frames as raw bytes; and one
     session of every frame in turn with the servos moving."""
     script = BoardScript()
@@ -227,7 +234,8 @@ def board_dictionary(good: list[dict]) -> list[bytes]:
     script = BoardScript()
     entries = [script.message(v) for v in board_frames(good)]
     for index in range(ARM_SERVOS):
-        entries += [script.servo(index, deaf=True), script.servo(index, mute=True), script.servo(index)]
+        away = [script.servo(index, deaf=True), script.servo(index, mute=True)]
+        entries += [*away, script.servo(index)]
     entries += [script.ticks(1), script.ticks(8), bytes([script.op["Tick"], 0xFF])]
     return entries
 

@@ -420,3 +420,31 @@ TEST_CASE("torque on drops a torque off still awaiting its read-back") {
   CHECK(b.joint_torque(2));
   CHECK(rig.bus[12].torque() == 1);
 }
+
+TEST_CASE("a servo that hears no e-stop broadcast is switched off when it returns after the clear") {
+  Rig rig;
+  app::Board& b = rig.make_unwatched();
+  rig.send(fake::torque(0xFF, true));
+  rig.ticks(2);
+  REQUIRE(rig.bus[12].torque() == 1);
+  rig.bus[12].present = false;  // away through the e-stop and its latch
+  CHECK(fake::is_ack(rig.send(proto::Estop{}), MsgId::kEstop));
+  rig.ticks(2);
+  CHECK(fake::is_ack(rig.send(proto::ClearFault{0xFF}), MsgId::kClearFault));
+  rig.bus[12].present = true;  // back before its joint faults, torque still on
+  REQUIRE(rig.bus[12].torque() == 1);
+  rig.ticks(2);
+  CHECK(!b.joint_torque(2));
+  CHECK(rig.bus[12].torque() == 0);
+  CHECK(rig.bus[12].pwm() == 0);
+  // Every other servo's torque-off is confirmed in turn, one read-back a tick.
+  rig.ticks(12);
+  const size_t before = rig.bus.requests.size();
+  rig.ticks(3);
+  size_t torque_writes = 0;
+  for (size_t i = before; i < rig.bus.requests.size(); ++i) {
+    const fake::Bytes& r = rig.bus.requests[i];
+    torque_writes += (r[4] == 0x83 && r[5] == 40) ? 1 : 0;
+  }
+  CHECK(torque_writes == 0);
+}

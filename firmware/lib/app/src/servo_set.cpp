@@ -248,13 +248,11 @@ void ServoSet::write_outputs(bool estop) {
   const uint32_t t0 = bus_begin();
   write_pwm();
   write_goals();
-  if (estop) {
-    // Repeated while latched: one broadcast packet, in case a servo missed the first.
-    (void)bus_.write_u8(servo::kBroadcastId, servo::reg::kTorqueEnable, 0);
-    for (uint8_t k = 0; k < n_; ++k) servos_[k].torque_off_pending = false;
-  } else {
-    write_torque_offs();
-  }
+  // Repeated while latched: one broadcast packet, in case a servo missed the first.
+  if (estop) (void)bus_.write_u8(servo::kBroadcastId, servo::reg::kTorqueEnable, 0);
+  // The e-stop left every servo pending too: a servo that heard no broadcast is
+  // switched off when it returns, also after the latch is cleared.
+  write_torque_offs();
   bus_end(t0);
 }
 
@@ -318,6 +316,8 @@ void ServoSet::estop_now() {
   for (uint8_t k = 0; k < n_; ++k) {
     servos_[k].pwm = 0;
     servos_[k].goal_due = false;
+    // A broadcast has no reply: each servo's torque-off is read back on later ticks.
+    servos_[k].torque_off_pending = servos_[k].present;
     if (servos_[k].present && servos_[k].mode == JointMode::kPwmPid) {
       ids_[n] = servos_[k].id;
       duty_[n] = 0;

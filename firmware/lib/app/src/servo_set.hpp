@@ -64,9 +64,10 @@ class ServoSet {
   uint8_t torque_off(uint8_t first, uint8_t n);
   void torque_off_next_tick(uint8_t first, uint8_t n);
   // Every PWM servo's `pwm`, the due goal positions and the pending torque-offs; while the
-  // e-stop is latched, a broadcast torque off instead of the latter.
+  // e-stop is latched, a broadcast torque off first.
   void write_outputs(bool estop);
-  // At once: PWM 0 to every PWM servo, broadcast torque off.
+  // At once: PWM 0 to every PWM servo, broadcast torque off; every servo's torque-off
+  // pending until read back.
   void estop_now();
   // One servo's health block, round robin, skipping servos that missed this tick's read.
   void read_health();
