@@ -42,12 +42,7 @@ class Coverage:
 
 @dataclass
 class BoardFuzzReport:
-    seconds: int
-    runs: int
-    execs_per_sec: int
-    new_units: int
-    corpus_size: int
-    clean: bool
+    fuzz: run_fuzz.FuzzResult
     coverage: list[Coverage]
 
 
@@ -99,15 +94,7 @@ def run(seconds: int, build_dir: Path, seed: int) -> BoardFuzzReport:
         print(result.log_tail, file=sys.stderr)
     covered = run_fuzz.build(build_dir / "coverage", ("-DAHA_FUZZ_COVERAGE=ON",))
     coverage = line_coverage(covered / TARGET, corpus, build_dir)
-    return BoardFuzzReport(
-        seconds=seconds,
-        runs=result.runs,
-        execs_per_sec=result.execs_per_sec,
-        new_units=result.new_units,
-        corpus_size=result.corpus_size,
-        clean=result.clean,
-        coverage=coverage,
-    )
+    return BoardFuzzReport(result, coverage)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -124,16 +111,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"fuzzing {TARGET} for {args.seconds} s, then its coverage ...", flush=True)
     report = run(args.seconds, args.build_dir, args.seed)
+    f = report.fuzz
     print(
-        f"{TARGET}: {report.runs} runs in {report.seconds} s ({report.execs_per_sec} exec/s), "
-        f"{report.new_units} new units, corpus {report.corpus_size}, "
-        f"{'clean' if report.clean else 'FAILED'}"
+        f"{TARGET}: {f.runs} runs in {f.seconds} s ({f.execs_per_sec} exec/s), "
+        f"{f.new_units} new units, corpus {f.corpus_size}, {'clean' if f.clean else 'FAILED'}"
     )
     for c in report.coverage:
         print(f"  line coverage {c.directory}: {c.covered}/{c.lines} ({c.percent:.1f} %)")
     if args.json:
         args.json.write_text(json.dumps(asdict(report), indent=1))
-    return 0 if report.clean else 1
+    return 0 if f.clean else 1
 
 
 if __name__ == "__main__":

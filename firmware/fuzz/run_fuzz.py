@@ -86,12 +86,17 @@ def build(build_dir: Path = DEFAULT_BUILD, cmake_options: tuple[str, ...] = ()) 
     return build_dir / "fuzz"
 
 
-def seeds() -> dict[str, list[bytes]]:
-    """Seed inputs per target, all taken from protocol/vectors/."""
+def golden() -> tuple[list[dict], dict, dict]:
+    """The golden vectors: the good frames (and variants), rejects.json, reference.json."""
     frames = json.loads((VECTORS / "frames.json").read_text())
     rejects = json.loads((VECTORS / "rejects.json").read_text())
     reference = json.loads((VECTORS / "reference.json").read_text())
-    good = frames["frames"] + frames["variants"]
+    return frames["frames"] + frames["variants"], rejects, reference
+
+
+def seeds() -> dict[str, list[bytes]]:
+    """Seed inputs per target, all taken from protocol/vectors/."""
+    good, rejects, reference = golden()
     wires = [bytes.fromhex(v["wire"]) for v in good]
     decoder = [bytes([RECEIVER_BYTE["any"]]) + w for w in wires]
     decoder += [
@@ -264,8 +269,7 @@ def _stat(log: str, name: str) -> int:
 
 def dictionaries() -> dict[str, list[bytes]]:
     """libFuzzer dictionaries per target (only fuzz_board has one)."""
-    frames = json.loads((VECTORS / "frames.json").read_text())
-    return {"fuzz_board": board_dictionary(frames["frames"] + frames["variants"])}
+    return {"fuzz_board": board_dictionary(golden()[0])}
 
 
 def run_target(

@@ -22,6 +22,18 @@ void stream(Rig& rig, int j, float from, float step, int n,
   }
 }
 
+// SYNC_WRITEs of torque enable (register 40) during the next `ticks` ticks.
+size_t torque_writes_over(Rig& rig, int ticks) {
+  const size_t before = rig.bus.requests.size();
+  rig.ticks(ticks);
+  size_t n = 0;
+  for (size_t i = before; i < rig.bus.requests.size(); ++i) {
+    const fake::Bytes& r = rig.bus.requests[i];
+    n += (r[4] == 0x83 && r[5] == 40) ? 1 : 0;
+  }
+  return n;
+}
+
 constexpr proto::TargetKind kStream = proto::TargetKind::kStream;
 constexpr proto::TargetKind kOneShot = proto::TargetKind::kOneShot;
 
@@ -397,14 +409,7 @@ TEST_CASE("a torque off a servo misses is written and read back on later ticks u
   CHECK(rig.bus[12].pwm() == 0);
   CHECK(!b.joint_torque(2));
   // Confirmed: no more torque writes for it.
-  const size_t before = rig.bus.requests.size();
-  rig.ticks(3);
-  size_t torque_writes = 0;
-  for (size_t i = before; i < rig.bus.requests.size(); ++i) {
-    const fake::Bytes& r = rig.bus.requests[i];
-    torque_writes += (r[4] == 0x83 && r[5] == 40) ? 1 : 0;
-  }
-  CHECK(torque_writes == 0);
+  CHECK(torque_writes_over(rig, 3) == 0);
 }
 
 TEST_CASE("torque on drops a torque off still awaiting its read-back") {
@@ -439,12 +444,5 @@ TEST_CASE("a servo that hears no e-stop broadcast is switched off when it return
   CHECK(rig.bus[12].pwm() == 0);
   // Every other servo's torque-off is confirmed in turn, one read-back a tick.
   rig.ticks(12);
-  const size_t before = rig.bus.requests.size();
-  rig.ticks(3);
-  size_t torque_writes = 0;
-  for (size_t i = before; i < rig.bus.requests.size(); ++i) {
-    const fake::Bytes& r = rig.bus.requests[i];
-    torque_writes += (r[4] == 0x83 && r[5] == 40) ? 1 : 0;
-  }
-  CHECK(torque_writes == 0);
+  CHECK(torque_writes_over(rig, 3) == 0);
 }
