@@ -244,11 +244,6 @@ class Harness {
   }
 
   void boot() {
-    // A servo that hears nothing through the board's start is taken as one without power
-    // (it wakes limp): no start-up can reach it.
-    for (auto& kv : bus_.servos) {
-      if (!kv.second.present) kv.second.set_output(false, 0);
-    }
     board_.reset();
     board_.reset(new app::Board(link_, host_, clock_, storage_, options_));
     mirror_ = proto::FrameDecoder(proto::Receiver::kBoard);

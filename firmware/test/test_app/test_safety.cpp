@@ -446,3 +446,35 @@ TEST_CASE("a servo that hears no e-stop broadcast is switched off when it return
   rig.ticks(12);
   CHECK(torque_writes_over(rig, 3) == 0);
 }
+
+TEST_CASE("a servo missing at its probe gets PWM 0 and torque off every tick, so it is limp when it returns") {
+  SUBCASE("away at start-up with torque and duty from before the reset") {
+    Rig rig;
+    rig.bus[12].set_output(true, 300);
+    rig.bus[12].present = false;
+    app::Board& b = rig.make();
+    CHECK((b.joint_fault(2) & jf::kServoTimeout) != 0);
+    rig.ticks(3);
+    rig.bus[12].present = true;
+    rig.ticks(1);
+    CHECK(rig.bus[12].torque() == 0);
+    CHECK(rig.bus[12].pwm() == 0);
+  }
+  SUBCASE("away when a JOINT_CONFIG re-probes it after a torque off it missed") {
+    Rig rig;
+    app::Board& b = rig.make_unwatched();
+    rig.send(fake::torque(0x04, true));  // wrist_pitch: servo 12
+    rig.ticks(2);
+    rig.bus[12].present = false;
+    CHECK(Host::has_log(rig.send(fake::torque(0x04, false)), "torque off not confirmed"));
+    proto::JointConfig c = b.table().joints[2].cfg;
+    c.mode = proto::JointMode::kServoPosition;  // a new mode: the servo is probed again
+    CHECK(fake::is_ack(rig.send(c), MsgId::kJointConfig));
+    CHECK((b.joint_fault(2) & jf::kServoTimeout) != 0);
+    rig.ticks(3);
+    rig.bus[12].present = true;  // back, still with torque on
+    REQUIRE(rig.bus[12].torque() == 1);
+    rig.ticks(1);
+    CHECK(rig.bus[12].torque() == 0);
+  }
+}

@@ -67,8 +67,12 @@ void ServoSet::rebuild(bool probe_all, uint8_t (&first)[kMaxJoints]) {
       if (!probe_all && keep_state(s, n_old)) continue;
       s.present = probe(s);
       // A servo that fails its probe may still hear the bus and hold the torque and duty
-      // it had: it is never written again, so it goes limp now.
-      if (!s.present) make_limp(s.id);
+      // it had: it goes limp now, and PWM 0 and torque off go out to it with every tick's
+      // writes until a probe finds it (no reply awaited), in case it was away.
+      if (!s.present) {
+        make_limp(s.id);
+        s.torque_off_pending = true;
+      }
     }
   }
   n_ = n;
@@ -260,12 +264,12 @@ void ServoSet::write_pwm() {
   uint8_t n = 0;
   for (uint8_t k = 0; k < n_; ++k) {
     const ServoRun& s = servos_[k];
-    if (!s.present || s.mode != JointMode::kPwmPid) continue;
+    if (s.mode != JointMode::kPwmPid) continue;
     ids_[n] = s.id;
-    duty_[n] = s.pwm;
+    duty_[n] = s.present ? s.pwm : int16_t{0};
     ++n;
   }
-  // Every PWM servo gets its duty every tick, disabled ones 0.
+  // Every PWM servo gets its duty every tick, disabled and missing ones 0.
   if (n != 0) (void)bus_.sync_write_pwm(ids_, duty_, n);
 }
 
@@ -288,14 +292,11 @@ void ServoSet::write_torque_offs() {
   for (uint8_t k = 0; k < n_; ++k) {
     ServoRun& s = servos_[k];
     if (!s.torque_off_pending) continue;
-    if (!s.present) {
-      s.torque_off_pending = false;
-      continue;
-    }
     ids_[n] = s.id;
     block_[n] = 0;
     ++n;
-    // Only a servo that answered this tick's read: a silent one would cost timeouts.
+    // Only a servo that answered this tick's read: a silent one (or a missing one, which
+    // is not read) would cost timeouts.
     if (check < 0 && s.valid) check = static_cast<int16_t>(k);
   }
   if (n == 0) return;
@@ -317,7 +318,7 @@ void ServoSet::estop_now() {
     servos_[k].pwm = 0;
     servos_[k].goal_due = false;
     // A broadcast has no reply: each servo's torque-off is read back on later ticks.
-    servos_[k].torque_off_pending = servos_[k].present;
+    servos_[k].torque_off_pending = true;
     if (servos_[k].present && servos_[k].mode == JointMode::kPwmPid) {
       ids_[n] = servos_[k].id;
       duty_[n] = 0;
