@@ -22,6 +22,18 @@ void stream(Rig& rig, int j, float from, float step, int n,
   }
 }
 
+// SYNC_WRITEs of torque enable (register 40) during the next `ticks` ticks.
+size_t torque_writes_over(Rig& rig, int ticks) {
+  const size_t before = rig.bus.requests.size();
+  rig.ticks(ticks);
+  size_t n = 0;
+  for (size_t i = before; i < rig.bus.requests.size(); ++i) {
+    const fake::Bytes& r = rig.bus.requests[i];
+    n += (r[4] == 0x83 && r[5] == 40) ? 1 : 0;
+  }
+  return n;
+}
+
 constexpr proto::TargetKind kStream = proto::TargetKind::kStream;
 constexpr proto::TargetKind kOneShot = proto::TargetKind::kOneShot;
 
@@ -428,14 +440,7 @@ TEST_CASE("a torque off a servo misses is written and read back on later ticks u
   CHECK(rig.bus[12].pwm() == 0);
   CHECK(!b.joint_torque(2));
   // Confirmed: no more torque writes for it.
-  const size_t before = rig.bus.requests.size();
-  rig.ticks(3);
-  size_t torque_writes = 0;
-  for (size_t i = before; i < rig.bus.requests.size(); ++i) {
-    const fake::Bytes& r = rig.bus.requests[i];
-    torque_writes += (r[4] == 0x83 && r[5] == 40) ? 1 : 0;
-  }
-  CHECK(torque_writes == 0);
+  CHECK(torque_writes_over(rig, 3) == 0);
 }
 
 TEST_CASE("torque on drops a torque off still awaiting its read-back") {
@@ -450,4 +455,57 @@ TEST_CASE("torque on drops a torque off still awaiting its read-back") {
   rig.ticks(3);
   CHECK(b.joint_torque(2));
   CHECK(rig.bus[12].torque() == 1);
+}
+
+TEST_CASE("a servo that hears no e-stop broadcast is switched off when it returns after the clear") {
+  Rig rig;
+  app::Board& b = rig.make_unwatched();
+  rig.send(fake::torque(0xFF, true));
+  rig.ticks(2);
+  REQUIRE(rig.bus[12].torque() == 1);
+  rig.bus[12].present = false;  // away through the e-stop and its latch
+  CHECK(fake::is_ack(rig.send(proto::Estop{}), MsgId::kEstop));
+  rig.ticks(2);
+  CHECK(fake::is_ack(rig.send(proto::ClearFault{0xFF}), MsgId::kClearFault));
+  rig.bus[12].present = true;  // back before its joint faults, torque still on
+  REQUIRE(rig.bus[12].torque() == 1);
+  rig.ticks(2);
+  CHECK(!b.joint_torque(2));
+  CHECK(rig.bus[12].torque() == 0);
+  CHECK(rig.bus[12].pwm() == 0);
+  // Every other servo's torque-off is confirmed in turn, one read-back a tick.
+  rig.ticks(12);
+  CHECK(torque_writes_over(rig, 3) == 0);
+}
+
+TEST_CASE("a servo missing at its probe gets PWM 0 and torque off every tick, so it is limp when it returns") {
+  SUBCASE("away at start-up with torque and duty from before the reset") {
+    Rig rig;
+    rig.bus[12].set_output(true, 300);
+    rig.bus[12].present = false;
+    app::Board& b = rig.make();
+    CHECK((b.joint_fault(2) & jf::kServoTimeout) != 0);
+    rig.ticks(3);
+    rig.bus[12].present = true;
+    rig.ticks(1);
+    CHECK(rig.bus[12].torque() == 0);
+    CHECK(rig.bus[12].pwm() == 0);
+  }
+  SUBCASE("away when a JOINT_CONFIG re-probes it after a torque off it missed") {
+    Rig rig;
+    app::Board& b = rig.make_unwatched();
+    rig.send(fake::torque(0x04, true));  // wrist_pitch: servo 12
+    rig.ticks(2);
+    rig.bus[12].present = false;
+    CHECK(Host::has_log(rig.send(fake::torque(0x04, false)), "torque off not confirmed"));
+    proto::JointConfig c = b.table().joints[2].cfg;
+    c.mode = proto::JointMode::kServoPosition;  // a new mode: the servo is probed again
+    CHECK(fake::is_ack(rig.send(c), MsgId::kJointConfig));
+    CHECK((b.joint_fault(2) & jf::kServoTimeout) != 0);
+    rig.ticks(3);
+    rig.bus[12].present = true;  // back, still with torque on
+    REQUIRE(rig.bus[12].torque() == 1);
+    rig.ticks(1);
+    CHECK(rig.bus[12].torque() == 0);
+  }
 }

@@ -107,8 +107,12 @@ bool ServoSet::probe(ServoRun& s) {
 bool ServoSet::reprobe(ServoRun& s) {
   s.present = probe(s);
   // A servo that fails its probe may still hear the bus and hold the torque and duty it
-  // had: it is never written again, so it goes limp now.
-  if (!s.present) make_limp(s.id);
+  // had: it goes limp now, and PWM 0 and torque off go out to it with every tick's writes
+  // until a probe finds it (no reply awaited), in case it was away.
+  if (!s.present) {
+    make_limp(s.id);
+    s.torque_off_pending = true;
+  }
   return s.present;
 }
 
@@ -253,13 +257,11 @@ void ServoSet::write_outputs(bool estop) {
   const uint32_t t0 = bus_begin();
   write_pwm();
   write_goals();
-  if (estop) {
-    // Repeated while latched: one broadcast packet, in case a servo missed the first.
-    (void)bus_.write_u8(servo::kBroadcastId, servo::reg::kTorqueEnable, 0);
-    for (uint8_t k = 0; k < n_; ++k) servos_[k].torque_off_pending = false;
-  } else {
-    write_torque_offs();
-  }
+  // Repeated while latched: one broadcast packet, in case a servo missed the first.
+  if (estop) (void)bus_.write_u8(servo::kBroadcastId, servo::reg::kTorqueEnable, 0);
+  // The e-stop left every servo pending too: a servo that heard no broadcast is
+  // switched off when it returns, also after the latch is cleared.
+  write_torque_offs();
   bus_end(t0);
 }
 
@@ -267,12 +269,12 @@ void ServoSet::write_pwm() {
   uint8_t n = 0;
   for (uint8_t k = 0; k < n_; ++k) {
     const ServoRun& s = servos_[k];
-    if (!s.present || s.mode != JointMode::kPwmPid) continue;
+    if (s.mode != JointMode::kPwmPid) continue;
     ids_[n] = s.id;
-    duty_[n] = s.pwm;
+    duty_[n] = s.present ? s.pwm : int16_t{0};
     ++n;
   }
-  // Every PWM servo gets its duty every tick, disabled ones 0.
+  // Every PWM servo gets its duty every tick, disabled and missing ones 0.
   if (n != 0) (void)bus_.sync_write_pwm(ids_, duty_, n);
 }
 
@@ -295,14 +297,11 @@ void ServoSet::write_torque_offs() {
   for (uint8_t k = 0; k < n_; ++k) {
     ServoRun& s = servos_[k];
     if (!s.torque_off_pending) continue;
-    if (!s.present) {
-      s.torque_off_pending = false;
-      continue;
-    }
     ids_[n] = s.id;
     block_[n] = 0;
     ++n;
-    // Only a servo that answered this tick's read: a silent one would cost timeouts.
+    // Only a servo that answered this tick's read: a silent one (or a missing one, which
+    // is not read) would cost timeouts.
     if (check < 0 && s.valid) check = static_cast<int16_t>(k);
   }
   if (n == 0) return;
@@ -323,6 +322,8 @@ void ServoSet::estop_now() {
   for (uint8_t k = 0; k < n_; ++k) {
     servos_[k].pwm = 0;
     servos_[k].goal_due = false;
+    // A broadcast has no reply: each servo's torque-off is read back on later ticks.
+    servos_[k].torque_off_pending = true;
     if (servos_[k].present && servos_[k].mode == JointMode::kPwmPid) {
       ids_[n] = servos_[k].id;
       duty_[n] = 0;
