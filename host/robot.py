@@ -46,6 +46,10 @@ if TYPE_CHECKING:
 
 PROBE_TIMEOUT_S = 0.3
 STREAM_PERIOD_S = 0.015  # one arm board tick: every board gets each sample
+# A joint-space move is planned at this fraction of each joint's v_r and a_r: each board
+# re-plans its own trapezoid (at the full v_r, a_r) towards every streamed sample, and
+# with this headroom it keeps up with the stream instead of trailing it.
+STREAM_LIMIT_FRACTION = 0.5
 # "Arrived" after reach(): the trajectory done and each joint within this of its target.
 # Wider than the boards' 3-count band: a lone wrist servo stops up to ~8 counts short on
 # its static friction (no dither on single-servo joints), ~1 mm at the tool.
@@ -480,9 +484,10 @@ class Robot:
     ) -> float:
         """Move joints on any boards to `targets` (rad, m; robot or board joint names),
         all arriving together: one trapezoid of a path parameter, bounded by each joint's
-        v_r and a_r (times `speed_scale`), streamed to the boards every arm tick and
-        ended with one-shot targets. With `wait`, returns once every joint settled in its
-        band (NotSettledError otherwise). Returns the planned duration (s)."""
+        v_r and a_r (times STREAM_LIMIT_FRACTION and `speed_scale`), streamed to the
+        boards every arm tick and ended with one-shot targets. With `wait`, returns once
+        every joint settled in its band (NotSettledError otherwise). Returns the planned
+        duration (s)."""
         import numpy as np
 
         from .kinematics import Trapezoid
@@ -502,8 +507,9 @@ class Robot:
                 distance = abs(q - q0)
                 if distance > 0:
                     config = board.joint_config(joint)
-                    v_s = min(v_s, speed_scale * config.v_r / distance)
-                    a_s = min(a_s, speed_scale * config.a_r / distance)
+                    scale = speed_scale * STREAM_LIMIT_FRACTION
+                    v_s = min(v_s, scale * config.v_r / distance)
+                    a_s = min(a_s, scale * config.a_r / distance)
         profile = Trapezoid(0.0, 1.0, 1.0) if math.isinf(v_s) else Trapezoid(1.0, v_s, a_s)
         count = max(1, math.ceil(profile.duration / STREAM_PERIOD_S))
         times = np.append(np.arange(count) * STREAM_PERIOD_S, profile.duration)

@@ -1,0 +1,143 @@
+"""The robot API end to end on the simulated robot (four SIL boards and the base on one
+clock, in this process): the joint namespace, moves across boards arriving together,
+reach measured by forward kinematics of the plant's true shafts, the base's 1 m and 90 deg,
+one e-stop stopping everything, park.
+
+One simulated robot serves the module; the e-stop test runs last."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+from aharobot.base.cansimple import AxisState
+from aharobot.errors import BoardFaultError, UnknownJointError
+from aharobot.kinematics import Unreachable, pose
+from aharobot.robot import PARK_POSE, Robot
+from aharobot.sil.robot_sim import BOARD_NAMES
+from conftest import need_sil_library
+
+REACH_TOLERANCE_M = 0.002  # the issue's figure for reach, at the plant's true shafts
+BASE_TOLERANCE = 0.02  # 2 % of the distance and of the angle
+
+
+@pytest.fixture(scope="module")
+def robot() -> Iterator[Robot]:
+    need_sil_library()
+    with Robot.simulated(seed=3) as simulated:
+        simulated.enable()
+        yield simulated
+
+
+def true_arm_joints(robot: Robot, side: str) -> np.ndarray:
+    """The arm's joints as the plant has them (shaft angles, carriage height), not as the
+    firmware reads them."""
+    truth = robot.sim.true_joints()
+    return np.array([truth[d.board][d.joint] for d in robot.arm(side).drives])
+
+
+def test_every_board_and_the_joint_namespace(robot: Robot) -> None:
+    assert sorted(robot.boards) == sorted(BOARD_NAMES)
+    assert robot.joints["left.lift"].board == "lift"
+    assert robot.joints["left.lift"].joint == "lift_left"
+    assert robot.joints["right.elbow"].board == "right_arm"
+    board, joint = robot.joint("head.pan")
+    assert (board.name, joint.name) == ("head", "pan")
+    board, joint = robot.joint("left_arm.elbow")  # board names still work
+    assert (board.name, joint.name) == ("left_arm", "elbow")
+    with pytest.raises(UnknownJointError, match=r"left\.shoulder"):
+        robot.joint("left.knee")
+
+
+def test_a_move_across_boards_arrives_together(robot: Robot) -> None:
+    targets = {"left.shoulder": 0.25, "head.pan": -0.15, "right.lift": 0.12}
+    start = robot.positions(targets)
+    located = {name: robot.joint(name) for name in targets}
+    samples: list[tuple[float, dict[str, float]]] = []
+
+    def record() -> None:
+        truth = robot.sim.true_joints()
+        samples.append((robot.sim.clock(), {
+            name: truth[board.name][joint.name] for name, (board, joint) in located.items()
+        }))
+
+    robot.sim.every(0.015, record)
+    duration = robot.move(targets)
+    # When each joint first covered 90 % of its travel: together, within 15 % of the move.
+    reached = {}
+    for name, q in targets.items():
+        travel = q - start[name]
+        reached[name] = next(
+            t for t, values in samples if (values[name] - start[name]) / travel >= 0.9
+        )
+    assert max(reached.values()) - min(reached.values()) < 0.15 * duration
+    final = robot.positions(targets)
+    for name, q in targets.items():
+        assert final[name] == pytest.approx(q, abs=0.01)
+
+
+@pytest.mark.parametrize(
+    ("side", "offset", "rpy"),
+    [("left", (0.06, -0.04, 0.05), (0.0, 0.0, 0.3)), ("right", (-0.05, -0.03, 0.08), (0.0,) * 3)],
+)
+def test_reach_ends_within_2_mm_at_the_true_shafts(
+    robot: Robot, side: str, offset: tuple[float, ...], rpy: tuple[float, ...]
+) -> None:
+    arm = robot.arm(side)
+    start = arm.fk(robot.arm_joints(side))
+    target = pose(start[:3, 3] + np.array(offset), rpy)
+    target[:3, :3] = target[:3, :3] @ start[:3, :3]
+    result = robot.reach(side, target)
+    truth = arm.fk(true_arm_joints(robot, side))
+    assert np.linalg.norm(truth[:3, 3] - target[:3, 3]) < REACH_TOLERANCE_M
+    assert result.position_error_m < REACH_TOLERANCE_M
+    assert len(result.stream.t) > 10  # it was a stream, not a jump
+
+
+def test_an_unreachable_pose_moves_nothing(robot: Robot) -> None:
+    before = robot.arm_joints("left")
+    with pytest.raises(Unreachable, match="reach"):
+        robot.reach("left", pose([2.0, 0.3, 0.5]))
+    assert np.allclose(robot.arm_joints("left"), before, atol=0.01)
+
+
+def test_the_base_drives_1_m_and_turns_90_degrees(robot: Robot) -> None:
+    sim = robot.sim.base
+    x0 = sim.pose.x
+    robot.drive(0.2, 0.0, seconds=5.0)
+    assert sim.pose.x - x0 == pytest.approx(1.0, rel=BASE_TOLERANCE)
+    theta0 = sim.pose.theta
+    robot.drive(0.0, math.pi / 8, seconds=4.0)
+    assert sim.pose.theta - theta0 == pytest.approx(math.pi / 2, rel=BASE_TOLERANCE)
+
+
+def test_park_zeroes_arms_and_head_and_turns_their_torque_off(robot: Robot) -> None:
+    robot.park()
+    status = robot.status()
+    for name in PARK_POSE:
+        assert status.boards[robot.joints[name].board].joints[name].q == pytest.approx(
+            0.0, abs=0.02
+        )
+    for board in status.boards.values():
+        assert board.torque_off == (board.role != "lift")
+    with pytest.raises(BoardFaultError, match="torque is off"):
+        robot.move({"left.elbow": 0.1})
+    robot.enable()
+
+
+def test_one_estop_stops_every_board_and_the_base(robot: Robot) -> None:
+    robot.drive(0.1, 0.0)
+    assert robot.estop() == []
+    robot.sim.sleep(0.3)  # the heartbeats of both axes come every 100 ms
+    status = robot.status()
+    assert status.all_stopped, status
+    for name, sil in robot.sim.boards.items():
+        assert status.boards[name].estopped
+        if sil.sim is not None:  # servo boards: torque off in the firmware itself
+            assert not any(sil.joint_torque(j) for j in range(sil.joint_count))
+    for axis in (sim.left_axis, sim.right_axis) if (sim := robot.sim.base) else ():
+        assert axis.state == AxisState.IDLE
+    with pytest.raises(BoardFaultError, match="estop"):
+        robot.move({"left.elbow": 0.1})
