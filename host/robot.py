@@ -22,6 +22,7 @@ pseudo-terminals of a simulator: AHA_PORTS=/tmp/aha-sim/*), plus AHA_PORT.
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import math
 import os
@@ -257,6 +258,7 @@ class Robot:
         self._description = description
         self._arms: dict[str, ArmKinematics] = {}
         self._base_running = False
+        self._enabled_here = False  # __exit__ parks only a robot this object enabled
         self._cancel = threading.Event()  # set by estop(): a stream in progress stops
 
     # -- construction ----------------------------------------------------------------
@@ -442,6 +444,7 @@ class Robot:
             self[name].clear_fault()
             self[name].enable()
         self._cancel.clear()
+        self._enabled_here = True
 
     def torque_off(self) -> None:
         """Torque off on the arm and head boards; the lift rails keep holding (a vertical
@@ -637,12 +640,15 @@ class Robot:
 
     # -- closing ---------------------------------------------------------------------
     def close(self, *, park: bool = False) -> None:
-        """Optionally park (and torque off), then release every board, the base (both
-        axes idle) and the simulator."""
+        """Release every board (they hold their last targets unless `park`: park and
+        torque off first), the base (stopped, both axes idle) and the simulator."""
         try:
             if park and not self._cancel.is_set():
                 self.park()
         finally:
+            if self._base_running and not self._cancel.is_set():
+                with contextlib.suppress(AhaError):
+                    self.stop_base()  # a controlled stop before the axes go idle
             if self.sim is not None:
                 self.sim.stop()
             if self.base is not None:
@@ -655,5 +661,16 @@ class Robot:
     def __enter__(self) -> Robot:
         return self
 
-    def __exit__(self, *_: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
+        """Leaving a with-block on a robot this object enabled: normally, park and torque
+        off; on an exception or Ctrl-C, no motion: streams stop, torque off on the arms
+        and head (the lifts hold). An e-stopped robot stays as it is. Then close()."""
+        try:
+            if self._enabled_here and not self._cancel.is_set():
+                if exc_type is None:
+                    self.park()
+                else:
+                    self._cancel.set()
+                    self.torque_off()
+        finally:
+            self.close()

@@ -24,6 +24,9 @@ def _argv_of(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[
         value = getattr(args, action.dest, action.default)
         if value == action.default:
             continue
+        if isinstance(action, argparse._StoreTrueAction):
+            argv.append(action.option_strings[-1])
+            continue
         for item in value if isinstance(action, argparse._AppendAction) else [value]:
             argv += [action.option_strings[-1], str(item)]
     return argv

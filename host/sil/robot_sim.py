@@ -23,10 +23,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from .serve import BoardServer, SimulatedDevice
 from .sil_board import LIFT_AXIS_NAMES, SilBoard
 from .sil_transport import SilTransport
 
-BOARD_NAMES = ("left_arm", "right_arm", "head", "lift")
+BOARD_NAMES = ("left_arm", "right_arm", "head", "lift")  # `aha sim --robot` serves these
 RAIL_START_MM = 60.0  # the simulated carriages start just above their switches: homing is short
 HOMING_TIMEOUT_S = 30.0  # of simulated time
 
@@ -252,3 +253,29 @@ class SimRobot:
 
     def __exit__(self, *_: Any) -> None:
         self.close()
+
+
+class RobotServer(BoardServer):
+    """`aha sim --robot`: the four boards behind pseudo-terminals, as `aha sim` serves
+    them, and the simulated base on a CAN bus other processes reach (a SocketCAN vcan
+    interface), advanced in the same loop: one clock for all of them."""
+
+    def __init__(
+        self,
+        devices: Sequence[tuple[str, SimulatedDevice]],
+        links: Sequence[Any] = (),
+        base: Any = None,
+    ) -> None:
+        super().__init__(devices, links)
+        self.base = base
+
+    def step(self) -> None:
+        super().step()
+        if self.base is not None:
+            self.base.advance(self.period_us * 1e-6)
+
+    def close(self) -> None:
+        super().close()
+        if self.base is not None:
+            self.base.close()
+            self.base = None

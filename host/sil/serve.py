@@ -246,6 +246,15 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"comma-separated boards to serve ({', '.join(BOARD_KINDS)}; default: arm)",
     )
     parser.add_argument(
+        "--robot", action="store_true",
+        help="the whole robot: left_arm, right_arm, head and lift in lockstep (instead of "
+        "--boards); with --base-channel also the base",
+    )
+    parser.add_argument(
+        "--base-channel", metavar="CAN", help="with --robot: serve the simulated base's ODrive "
+        "on this SocketCAN interface (a vcan, e.g. vcan0) for `aha robot --can-channel CAN`",
+    )
+    parser.add_argument(
         "--speed", type=float, default=1.0,
         help="simulated seconds per wall second (default 1: real time; 0: as fast as possible)",
     )
@@ -297,6 +306,12 @@ def plant_setup(parser: argparse.ArgumentParser, args: argparse.Namespace) -> An
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.robot:
+        from .robot_sim import BOARD_NAMES
+
+        args.boards = ",".join(BOARD_NAMES)
+    elif args.base_channel:
+        parser.error("--base-channel goes with --robot")
     kinds = [k.strip() for k in args.boards.split(",") if k.strip()]
     if not kinds:
         parser.error("--boards: name at least one board")
@@ -320,11 +335,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     if len(set(names)) != len(names):
         parser.error(f"--boards: each board once ({', '.join(names)})")
     try:
-        server = BoardServer(devices, args.link)
+        server = _robot_server(devices, args) if args.robot else BoardServer(devices, args.link)
     except (FileExistsError, OSError) as exc:
         print(f"aha sim: {exc}", file=sys.stderr)
         return 2
     return serve_forever(server, args.speed)
+
+
+def _robot_server(devices: list[tuple[str, SimulatedDevice]], args: argparse.Namespace) -> Any:
+    from .robot_sim import RobotServer
+
+    base = None
+    if args.base_channel:
+        import can
+        from aharobot.sim.wheeled_base import SimWheeledBase
+
+        try:
+            base = SimWheeledBase(can.Bus(interface="socketcan", channel=args.base_channel))
+        except (can.CanError, OSError) as exc:
+            raise OSError(f"--base-channel {args.base_channel}: {exc}") from None
+        print(f"base: ODrive nodes 0,1 on socketcan {args.base_channel}", flush=True)
+    return RobotServer(devices, args.link, base)
 
 
 if __name__ == "__main__":
