@@ -15,11 +15,11 @@ from aharobot.protocol import SchemaMismatchError
 from .. import servo_tool
 from ..errors import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, EXIT_SCHEMA, EXIT_USAGE, AhaError
 from ..link import DEFAULT_BAUD, DEFAULT_TIMEOUT_S
-from . import bench, calibrate, config, drive, info, kinematics, motion, record, sim
+from . import bench, calibrate, config, drive, info, kinematics, motion, record, robot, sim
 from .common import EPILOG, Commands, Handler, Parser
 
 COMMAND_MODULES = (
-    info, motion, config, record, sim, bench, calibrate, servo_tool, drive, kinematics
+    info, motion, config, record, sim, bench, calibrate, servo_tool, drive, kinematics, robot
 )
 
 
