@@ -542,28 +542,33 @@ class Robot:
         """The tool of arm `side` to `target` (4x4 pose in the base frame) on a straight
         line from where the arm is (IK of the measured joints), streamed to the boards.
         Unreachable (one line: the reason) before anything moves."""
+        import numpy as np
+
         arm = self.arm(side)
-        q0 = self.arm_joints(side)
+        states = self.states({d.board for d in arm.drives})
+        for drive in arm.drives:
+            self._check_can_move(drive.board, drive.joint, states[drive.board][drive.joint])
+        # A joint read a hair beyond its limit (a lift on its home switch) starts the line
+        # from the limit itself, or no solution would match the start.
+        measured = [states[d.board][d.joint].q for d in arm.drives]
+        q0 = np.clip(measured, arm.chain.lower, arm.chain.upper)
         stream = arm.linear_move(q0, target, limits)
         last = stream.by_board(len(stream.t) - 1)
-        for name, joints in last.items():
-            for joint in joints:
-                self._check_can_move(name, joint, None)
         self._stream([stream.by_board(k) for k in range(len(stream.t))], list(stream.t))
         if wait:
             self._settle(last, timeout, REACH_TOLERANCE)
         q = self.arm_joints(side)
         return ReachResult(side, target, stream, q, arm.fk(q))
 
-    def _check_can_move(self, board: str, joint: str, state: JointState | None) -> None:
-        if state is None:
-            state = self[board].current_states()[joint]
+    def _check_can_move(self, board: str, joint: str, state: JointState) -> None:
         name = self.robot_name(board, joint)
         if state.fault & ~NON_BLOCKING_FAULTS:
             faults = ", ".join(flag_names(state.fault & ~NON_BLOCKING_FAULTS, m.JointFault))
             raise BoardFaultError(f"{name}: fault latched ({faults}); `aha robot clear` clears it")
         if not state.torque_on:
             raise BoardFaultError(f"{name}: torque is off; enable the robot first")
+        if not state.status & m.JointStatus.HOMED:
+            raise BoardFaultError(f"{name}: not homed yet (`aha home` on the lift board)")
 
     def _stream(self, samples: list[dict[str, dict[str, float]]], times: list[float]) -> None:
         """Samples as target streams at their times, then the last as one-shot targets

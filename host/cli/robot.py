@@ -141,7 +141,6 @@ def cmd_reach(args: argparse.Namespace) -> int:
     target = pose(args.xyz, [math.radians(v) for v in args.rpy])
     write = progress_writer()
     with opened_robot(args) as robot:
-        write(f"{args.arm} arm: a straight line to {_xyz_text(target)}")
         try:
             result = robot.reach(args.arm, target, limits=Limits(speed=args.speed),
                                  wait=args.wait)
@@ -149,7 +148,8 @@ def cmd_reach(args: argparse.Namespace) -> int:
             raise Unreachable(exc.reason, f"{args.arm} arm cannot reach that pose: {exc}") \
                 from None
         stream = result.stream
-        write(f"{args.arm} arm: {len(stream.t)} samples over {stream.t[-1]:.2f} s", final=True)
+        write(f"{args.arm} arm: a straight line to {_xyz_text(target)}, {len(stream.t)} "
+              f"samples over {stream.t[-1]:.2f} s", final=True)
         rpy = [math.degrees(v) for v in matrix_rpy(result.tool[:3, :3])]
         print(f"tool at {_xyz_text(result.tool)}  rpy {' '.join(f'{v:.1f}' for v in rpy)} deg  "
               f"({1000.0 * result.position_error_m:.1f} mm from the target"
