@@ -51,10 +51,11 @@ STREAM_PERIOD_S = 0.015  # one arm board tick: every board gets each sample
 # re-plans its own trapezoid (at the full v_r, a_r) towards every streamed sample, and
 # with this headroom it keeps up with the stream instead of trailing it.
 STREAM_LIMIT_FRACTION = 0.5
-# "Arrived" after reach(): the trajectory done and each joint within this of its target.
+# "Arrived" after move(), reach() and park(): the trajectory done and each joint within
+# this of its target.
 # Wider than the boards' 3-count band: a lone wrist servo stops up to ~8 counts short on
 # its static friction (no dither on single-servo joints), ~1 mm at the tool.
-REACH_TOLERANCE = {REVOLUTE: math.radians(1.0), PRISMATIC: 0.001}
+ARRIVAL_TOLERANCE = {REVOLUTE: math.radians(1.0), PRISMATIC: 0.001}
 BASE_SETTLE_S = 3.0  # a controlled stop of the base may take this long
 BASE_STILL_M_S = 0.002  # the base counts as still below these speeds
 BASE_STILL_RAD_S = 0.005
@@ -527,7 +528,7 @@ class Robot:
 
         self._stream([sample(k) for k in range(len(times))], list(times))
         if wait:
-            self._settle(by_board, timeout)
+            self._settle(by_board, timeout, ARRIVAL_TOLERANCE)
         return profile.duration
 
     def reach(
@@ -556,7 +557,7 @@ class Robot:
         last = stream.by_board(len(stream.t) - 1)
         self._stream([stream.by_board(k) for k in range(len(stream.t))], list(stream.t))
         if wait:
-            self._settle(last, timeout, REACH_TOLERANCE)
+            self._settle(last, timeout, ARRIVAL_TOLERANCE)
         q = self.arm_joints(side)
         return ReachResult(side, target, stream, q, arm.fk(q))
 

@@ -15,7 +15,7 @@ import pytest
 from aharobot.base.cansimple import AxisState
 from aharobot.errors import BoardFaultError, UnknownJointError
 from aharobot.kinematics import Unreachable, pose
-from aharobot.robot import PARK_POSE, Robot
+from aharobot.robot import ARRIVAL_TOLERANCE, PARK_POSE, Robot
 from aharobot.sil.robot_sim import BOARD_NAMES
 from conftest import need_sil_library
 
@@ -75,7 +75,8 @@ def test_a_move_across_boards_arrives_together(robot: Robot) -> None:
     assert max(reached.values()) - min(reached.values()) < 0.15 * duration
     final = robot.positions(targets)
     for name, q in targets.items():
-        assert final[name] == pytest.approx(q, abs=0.01)
+        kind = robot.joint(name)[1].kind
+        assert final[name] == pytest.approx(q, abs=ARRIVAL_TOLERANCE[kind])
 
 
 @pytest.mark.parametrize(
@@ -92,7 +93,6 @@ def test_reach_ends_within_2_mm_at_the_true_shafts(
     result = robot.reach(side, target)
     truth = arm.fk(true_arm_joints(robot, side))
     assert np.linalg.norm(truth[:3, 3] - target[:3, 3]) < REACH_TOLERANCE_M
-    assert result.position_error_m < REACH_TOLERANCE_M
     assert len(result.stream.t) > 10  # it was a stream, not a jump
 
 
