@@ -577,15 +577,24 @@ class Robot:
         if self._cancel.is_set():
             raise BoardFaultError("the robot is e-stopped; clear it and enable it first")
 
+        last = len(samples) - 1
+
         def send(k: int) -> None:
             for name, joints in samples[k].items():
-                self[name].stream_targets(joints)
+                if k < last:
+                    self[name].stream_targets(joints)
+                else:  # at its time, not when this thread next runs: the watchdog waits
+                    self[name].set_targets(joints, confirm=False)
 
         self.timeline.play(times, send, self._cancel.is_set)
         if self._cancel.is_set():
             raise BoardFaultError("e-stop during the move")
-        for name, joints in samples[-1].items():
-            self[name].set_targets(joints)
+        for name in samples[-1]:
+            board = self[name]
+            board.ping()  # the boards handle frames in order: an ERROR came before the PONG
+            error = board._take_any_stream_error()
+            if error is not None:
+                raise board._targets_error(error)
 
     def _settle(
         self,

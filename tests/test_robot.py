@@ -141,3 +141,14 @@ def test_one_estop_stops_every_board_and_the_base(robot: Robot) -> None:
         assert axis.state == AxisState.IDLE
     with pytest.raises(BoardFaultError, match="estop"):
         robot.move({"left.elbow": 0.1})
+
+
+def test_the_reach_tracking_bench_measures_the_true_tool(capsys) -> None:
+    from aharobot.bench import reach_tracking
+
+    points = np.array([[0.0, 0.0, 0.0], [0.5, 0.2, 0.0], [2.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    distances = reach_tracking.distance_to_segment(points, np.zeros(3), np.array([1.0, 0, 0]))
+    assert distances == pytest.approx([0.0, 0.2, 1.0, 1.0])
+    assert reach_tracking.main(["--lines", "2", "--seed", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "2 straight lines" in out and "final: median" in out
