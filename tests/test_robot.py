@@ -152,3 +152,17 @@ def test_the_reach_tracking_bench_measures_the_true_tool(capsys) -> None:
     assert reach_tracking.main(["--lines", "2", "--seed", "4"]) == 0
     out = capsys.readouterr().out
     assert "2 straight lines" in out and "final: median" in out
+
+
+def test_the_view_draws_each_chain_to_its_tool_point(tmp_path) -> None:
+    from aharobot.kinematics import load
+    from aharobot.robot_view import chain_points, draw
+
+    description = load()
+    arm = description.arm("left").chain
+    q = np.array([0.3, 0.2, -0.4, 0.1, 0.2, 0.0])
+    points = chain_points(arm, q)
+    assert np.allclose(points[-1], arm.fk(q)[:3, 3])
+    assert len(points) == len(arm.joints) + 2  # base origin, each joint, the tool point
+    path = draw(description, {"left.lift": 0.3, "head.pan": 0.2}, tmp_path / "robot.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

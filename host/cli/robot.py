@@ -128,7 +128,22 @@ def cmd_enable(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-ACTIONS = {"status": cmd_status, "estop": cmd_estop, "clear": cmd_clear, "enable": cmd_enable}
+def cmd_view(args: argparse.Namespace) -> int:
+    from ..errors import UsageError
+    from ..robot_view import draw
+
+    with opened_robot(args) as robot:
+        joints = robot.positions()
+        try:
+            path = draw(robot.description, joints, args.out)
+        except OSError as exc:
+            raise UsageError(f"cannot write {args.out}: {exc.strerror or exc}") from None
+    print(f"wrote {path} ({len(joints)} joints from {', '.join(robot.boards)})")
+    return EXIT_OK
+
+
+ACTIONS = {"status": cmd_status, "estop": cmd_estop, "clear": cmd_clear, "enable": cmd_enable,
+           "view": cmd_view}
 
 
 def cmd_robot(args: argparse.Namespace) -> int:
@@ -188,6 +203,7 @@ def register(commands: Commands) -> None:
         "estop    e-stop every board and the base (exit 1 unless all confirm it)\n"
         "clear    clear the e-stop and faults on every board\n"
         "enable   torque on every joint of every board\n"
+        "view     a PNG of the arms and head from forward kinematics (--out FILE.png)\n"
         "Boards are found by probing the serial ports (AHA_PORTS, AHA_PORT) or on --ports;\n"
         "the base is on --can-channel. `aha sim --robot` serves a simulated robot's boards.",
         "  aha robot status --sim\n"
@@ -197,11 +213,16 @@ def register(commands: Commands) -> None:
     )
     actions = robot.add_subparsers(dest="robot_action", metavar="ACTION", required=True)
     for name, text in (("status", "every board and the base"), ("estop", "e-stop everything"),
-                       ("clear", "clear e-stops and faults"), ("enable", "torque on")):
-        add_robot_options(actions.add_parser(
+                       ("clear", "clear e-stops and faults"), ("enable", "torque on"),
+                       ("view", "a PNG of the robot's state from forward kinematics")):
+        action = actions.add_parser(
             name, help=text, description=f"{text[0].upper()}{text[1:]}.\n\nexample:\n"
             f"  aha robot {name} --sim", epilog=EPILOG,
-            formatter_class=argparse.RawDescriptionHelpFormatter))
+            formatter_class=argparse.RawDescriptionHelpFormatter)
+        add_robot_options(action)
+        if name == "view":
+            action.add_argument("--out", default="robot.png", metavar="FILE.png",
+                                help="where to write the PNG (default robot.png)")
     reach = commands.add(
         "reach",
         "move an arm's tool on a straight line to a pose",
