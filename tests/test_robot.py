@@ -7,6 +7,7 @@ One simulated robot serves the module; the e-stop test runs last."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Iterator
 
@@ -166,3 +167,32 @@ def test_the_view_draws_each_chain_to_its_tool_point(tmp_path) -> None:
     assert len(points) == len(arm.joints) + 2  # base origin, each joint, the tool point
     path = draw(description, {"left.lift": 0.3, "head.pan": 0.2}, tmp_path / "robot.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("interrupted", [False, True])
+def test_leaving_the_block_parks_or_only_turns_the_torque_off(interrupted: bool) -> None:
+    """Normally the robot parks (joint zero) then torques off; on an exception (Ctrl-C
+    alike) nothing moves, the arms and head torque off; the lifts hold either way."""
+    need_sil_library()
+    kept: list = []
+
+    class Stop(Exception):
+        pass
+
+    with pytest.raises(Stop) if interrupted else contextlib.nullcontext(), \
+            Robot.simulated(seed=5) as robot:
+        robot.enable()
+        robot.move({"left.elbow": 0.2})
+        kept.append((robot.sim, robot.sim.close))
+        robot.sim.close = lambda: None  # kept open to look at the boards afterwards
+        if interrupted:
+            raise Stop
+    sim, close = kept[0]
+    try:
+        elbow = sim.boards["left_arm"].sim.plant.joint_angle_rad("elbow")
+        assert elbow == pytest.approx(0.2 if interrupted else 0.0, abs=0.02)
+        for name, sil in sim.boards.items():
+            torque = [sil.joint_torque(j) for j in range(sil.joint_count)]
+            assert any(torque) == (name == "lift"), name
+    finally:
+        close()

@@ -69,3 +69,5 @@ def test_robot_commands_without_boards_are_one_line_errors(tmp_path: Path) -> No
     assert result.stderr.count("\n") == 1 and "no board answered" in result.stderr
     bad = aha("reach", "left", "0.4", "x", "0.5")
     assert bad.returncode == EXIT_USAGE and bad.stderr.count("\n") == 1
+    alone = aha("sim", "--base-channel", "vcan0")  # the base is served with the robot only
+    assert alone.returncode == EXIT_USAGE and "--robot" in alone.stderr
