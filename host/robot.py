@@ -440,10 +440,13 @@ class Robot:
 
     # -- power -----------------------------------------------------------------------
     def enable(self, boards: Iterable[str] | None = None) -> None:
-        """Torque on every joint of the boards (all by default), after clearing faults."""
+        """Torque on every joint of the boards (all by default), after clearing faults;
+        a base that drove before (then e-stopped, say) is armed again too."""
         for name in boards if boards is not None else self.boards:
             self[name].clear_fault()
             self[name].enable()
+        if self.base is not None and self._base_running and boards is None:
+            self.base.enable()
         self._cancel.clear()
         self._enabled_here = True
 
@@ -472,7 +475,8 @@ class Robot:
         return failed
 
     def clear(self) -> None:
-        """Clear the e-stop and faults on every board (the base: enable() again)."""
+        """Clear the e-stop and faults on every board (enable() then arms the boards and
+        the base again)."""
         for board in self.boards.values():
             board.clear_fault()
         self._cancel.clear()

@@ -13,6 +13,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from aharobot.base import BaseFault
 from aharobot.base.cansimple import AxisState
 from aharobot.errors import BoardFaultError, UnknownJointError
 from aharobot.kinematics import Unreachable, pose
@@ -142,6 +143,12 @@ def test_one_estop_stops_every_board_and_the_base(robot: Robot) -> None:
         assert axis.state == AxisState.IDLE
     with pytest.raises(BoardFaultError, match="estop"):
         robot.move({"left.elbow": 0.1})
+    with pytest.raises(BaseFault, match="e-stopped"):
+        robot.drive(0.1, 0.0)  # latched until enable(), as on the boards
+    robot.clear()
+    robot.enable()
+    robot.drive(0.0, 0.2, seconds=0.5)
+    assert robot.status().base.enabled
 
 
 def test_the_reach_tracking_bench_measures_the_true_tool(capsys) -> None:
