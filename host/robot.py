@@ -301,7 +301,6 @@ class Robot:
         """The whole robot simulated in this process (`aharobot.sil.robot_sim.SimRobot`):
         four SIL boards and the base on one clock, lifts homed. `speed`: simulated
         seconds per wall second (0: as fast as it runs)."""
-        from .link import Link
         from .sil.robot_sim import SimRobot
 
         sim = SimRobot(seed, speed=speed, base=base, start=False)
