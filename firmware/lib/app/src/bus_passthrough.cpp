@@ -90,7 +90,11 @@ bool BusPassThrough::check_packet(const uint8_t* p, size_t n, Refusal& why) cons
 
 bool BusPassThrough::servo_powered(uint8_t k) const {
   const ServoRun& s = joints_.servos().at(k);
-  return s.torque_off_pending || joints_.joint_powered(s.joint);
+  // A missing servo keeps its torque off pending until a probe finds it, but it is told
+  // PWM 0 and torque off with every tick's writes: a missing servo that hears the bus
+  // (the one the pass-through talks to) is limp, so only a present one awaiting its
+  // read-back counts as powered.
+  return (s.present && s.torque_off_pending) || joints_.joint_powered(s.joint);
 }
 
 bool BusPassThrough::any_joint_powered() const {

@@ -101,6 +101,8 @@ bool ServoSet::probe(ServoRun& s) {
   }
   bus_end(t0);
   s.probe_status = static_cast<uint8_t>(st);
+  // The mode set-up's torque-off write was acknowledged: nothing left to read back.
+  if (st == BusStatus::Ok) s.torque_off_pending = false;
   return st == BusStatus::Ok;
 }
 
