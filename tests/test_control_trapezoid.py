@@ -38,7 +38,8 @@ def min_time(x0: float, v0: float, xf: float, vmax: float, amax: float) -> float
     dx = xf - x0
     if dx == 0.0 and v0 == 0.0:
         return 0.0
-    tol = 1e-9 * (1.0 + abs(dx) + v0 * v0 / amax)
+    # Relative to the move's own scale: a 1e-9 rad move plans like any other (no floor).
+    tol = 1e-9 * (abs(x0) + abs(xf) + v0 * v0 / amax)
     best = math.inf
     for s in (1.0, -1.0):
         dist = s * dx
@@ -132,6 +133,7 @@ def make(s: dict) -> tuple[Trapezoid, float, float, float, float, float]:
 
 @CI
 @given(states)
+@example({"vmax": 1.0, "amax": 1.0, "q0": 1e-9, "vfactor": 0.0, "target": 0.0, "dt": 0.005})
 def test_bounds_exact_end_and_optimal_time(s: dict) -> None:
     t, vmax, amax, q0, v0, target = make(s)
     dt = s["dt"]
