@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
-
 from aharobot.kinematics.transforms import axis_rotation, rotation_angle
 from aharobot.teleop.mapping import (
     CAMERA_FACING_OPERATOR,
@@ -31,19 +30,21 @@ class Handle:
     rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
 
 
-def engaged(workspace: Workspace = Workspace()) -> tuple[KinematicRobot, ArmMapping]:
+def engaged(workspace: Workspace | None = None) -> tuple[KinematicRobot, ArmMapping]:
     robot = KinematicRobot()
-    mapping = ArmMapping(SIDE, robot.arms[SIDE], robot, workspace=workspace)
+    mapping = ArmMapping(SIDE, robot.arms[SIDE], robot, workspace=workspace or Workspace())
     assert mapping.step(Handle(HANDLE0), dead_man=True).status == Status.ENGAGED
     return robot, mapping
 
 
-def walk(mapping: ArmMapping, offsets, rotation=np.eye(3), dead_man: bool = True):
+def at(*offset: float) -> Handle:
+    """The handle at an offset (camera frame, m) from HANDLE0, not turned."""
+    return Handle(HANDLE0 + np.array(offset))
+
+
+def walk(mapping: ArmMapping, offsets, dead_man: bool = True):
     """Small steps to each camera-frame offset from HANDLE0 (below the jump threshold)."""
-    steps = []
-    for offset in offsets:
-        steps.append(mapping.step(Handle(HANDLE0 + np.asarray(offset), rotation), dead_man))
-    return steps
+    return [mapping.step(at(*offset), dead_man) for offset in offsets]
 
 
 def line(to, n: int = 10):
@@ -100,7 +101,7 @@ def test_switching_precise_mode_does_not_move_the_arm() -> None:
     walk(mapping, line([0.03, 0.0, 0.0], 5))
     before = robot.arm_pose(SIDE)
     mapping.precise = True
-    step = mapping.step(Handle(HANDLE0 + [0.03, 0.0, 0.0]), dead_man=True)
+    step = mapping.step(at(0.03, 0.0, 0.0), dead_man=True)
     assert step.status == Status.ENGAGED
     np.testing.assert_allclose(robot.arm_pose(SIDE), before, atol=TOL_M)
 
@@ -127,7 +128,7 @@ def test_an_unreachable_target_stops_at_the_reach_with_its_reason() -> None:
     reached = robot.arm_pose(SIDE)[0, 3]
     assert reached > KinematicRobot().arm_pose(SIDE)[0, 3] + 0.05
     arm = robot.arms[SIDE]
-    with pytest.raises(Exception, match="beyond|limit"):
+    with pytest.raises(Exception, match=r"beyond|limit"):
         arm.ik(clamped[-1].target, robot.q[SIDE])
 
 
@@ -135,11 +136,11 @@ def test_a_pose_jump_is_rejected_and_the_arm_holds() -> None:
     robot, mapping = engaged()
     walk(mapping, line([0.01, 0.0, 0.0], 2))
     before, sent = robot.arm_pose(SIDE), len(robot.targets)
-    jump = mapping.step(Handle(HANDLE0 + [0.01 + 1.5 * MAX_JUMP_M, 0.0, 0.0]), dead_man=True)
+    jump = mapping.step(at(0.01 + 1.5 * MAX_JUMP_M, 0.0, 0.0), dead_man=True)
     assert jump.status == Status.JUMP
     assert len(robot.targets) == sent and robot.holds[SIDE] >= 1
     # the pose where it jumped to is taken as a new reference: no jump of the arm
-    step = mapping.step(Handle(HANDLE0 + [0.01 + 1.5 * MAX_JUMP_M, 0.0, 0.0]), dead_man=True)
+    step = mapping.step(at(0.01 + 1.5 * MAX_JUMP_M, 0.0, 0.0), dead_man=True)
     assert step.status == Status.ENGAGED
     np.testing.assert_allclose(robot.arm_pose(SIDE), before, atol=TOL_M)
 
@@ -158,10 +159,9 @@ def test_lost_tracking_holds_and_resumes_relative_to_the_new_pose() -> None:
         assert mapping.step(None, dead_man=True).status == Status.LOST
     assert len(robot.targets) == sent and robot.holds[SIDE] == 3
     # back somewhere else: engages there, then moves relative to it
-    back = HANDLE0 + np.array([0.2, 0.1, 0.0])
-    assert mapping.step(Handle(back), dead_man=True).status == Status.ENGAGED
+    assert mapping.step(at(0.2, 0.1, 0.0), dead_man=True).status == Status.ENGAGED
     np.testing.assert_allclose(robot.arm_pose(SIDE), before, atol=TOL_M)
-    mapping.step(Handle(back + [0.01, 0.0, 0.0]), dead_man=True)
+    mapping.step(at(0.21, 0.1, 0.0), dead_man=True)
     moved = robot.arm_pose(SIDE)[:3, 3] - before[:3, 3]
     np.testing.assert_allclose(moved, M @ [0.01, 0.0, 0.0], atol=TOL_M)
 

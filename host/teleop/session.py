@@ -17,6 +17,7 @@ from .mapping import ArmMapping, ArmRobot, ArmStep, HandleLike
 from .pedals import Commands, Mode, PedalCommands, PedalState
 
 LOOK_AHEAD_M = 0.45  # where the hands work, in front of the head
+MAX_STEP_S = 0.1  # a longer gap between steps (a stalled loop) integrates this much only
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,7 @@ class TeleopSession:
         self, t: float, handles: dict[str, HandleLike | None], state: PedalState
     ) -> SessionStep:
         """Handle poses (camera frame, None where not tracked) and pedals at time t (s)."""
-        dt = 0.0 if self._t is None else max(0.0, t - self._t)
+        dt = 0.0 if self._t is None else min(MAX_STEP_S, max(0.0, t - self._t))
         self._t = t
         if self.stopped or state.estop:
             if not self.stopped:
