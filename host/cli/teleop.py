@@ -1,11 +1,15 @@
 """`aha teleop ...`: the teleoperation handle: printable tags, camera intrinsics, tracking
-of image files, the simulated accuracy bench.
+of image files, the simulated accuracy bench, and the mapping of handle motion to the arms
+(replayed from a trajectory file, or live from a webcam) on the kinematic stand-in robot.
 
     aha teleop layout --handle handle26 --out handle26.svg
     aha teleop camera --width 1920 --height 1080 --hfov 70 --out camera.toml
     aha teleop calibrate-camera board*.png --out camera.toml
     aha teleop track --camera camera.toml frame*.png
     aha teleop bench --out bench/results/teleop
+    aha teleop synth --seconds 4 --out circle.csv
+    aha teleop replay circle.csv --precise
+    aha teleop live --camera 0 --intrinsics camera.toml
 """
 
 from __future__ import annotations
@@ -143,6 +147,128 @@ def cmd_bench(a: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_synth(a: argparse.Namespace) -> int:
+    from ..teleop.trajectory import synthetic, write_trajectory
+
+    frames = synthetic(a.seconds, a.rate)
+    write_trajectory(Path(a.out), frames)
+    print(f"{a.out}: {len(frames)} frames at {a.rate:g} Hz, both handles on a circle, "
+          "dead-man held")  # fmt: skip
+    return EXIT_OK
+
+
+def _session(a: argparse.Namespace):
+    from ..teleop.mapping import ArmMapping
+    from ..teleop.session import TeleopSession
+    from ..teleop.standin import SIDES, KinematicRobot
+
+    robot = KinematicRobot()
+    mappings = {side: ArmMapping(side, robot.arms[side], robot) for side in SIDES}
+    for mapping in mappings.values():
+        mapping.precise = a.precise
+    return robot, TeleopSession(robot, mappings)
+
+
+def _step_line(step, robot) -> str:
+    if step.stopped:
+        return f"{step.t:8.3f}  E-STOP: nothing is sent any more"
+    arms = []
+    for side, arm in step.arms.items():
+        xyz = " ".join(f"{v * 1000:.0f}" for v in robot.arm_pose(side)[:3, 3])
+        arms.append(f"{side} {arm.status.value} [{xyz}]" + (f" ({arm.note})" if arm.note else ""))
+    return f"{step.t:8.3f}  {step.commands.mode.value}  " + "  ".join(arms)
+
+
+def cmd_replay(a: argparse.Namespace) -> int:
+    from collections import Counter
+
+    from ..teleop.session import replay
+    from ..teleop.trajectory import read_trajectory
+
+    try:
+        frames = read_trajectory(Path(a.trajectory))
+    except OSError as exc:
+        raise UsageError(f"cannot read {a.trajectory}: {exc.strerror}") from None
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    robot, session = _session(a)
+    counts: dict[str, Counter] = {}
+    print("t (s)  mode  per arm: status [tool x y z, mm, base frame] (why)")
+    for k, step in enumerate(replay(session, frames)):
+        for side, arm in step.arms.items():
+            counts.setdefault(side, Counter())[arm.status.value] += 1
+        if k % a.every == 0 or step.stopped:
+            print(_step_line(step, robot))
+        if step.stopped:
+            break
+    for side, counter in counts.items():
+        print(f"{side}: " + ", ".join(f"{n} {status}" for status, n in counter.most_common()))
+    print(f"{len(robot.targets)} joint targets sent (every one within the joint limits)")
+    return EXIT_OK
+
+
+KEY_NAMES = {" ": "space", "\t": "tab", "\x1b": "escape"}
+
+
+def cmd_live(a: argparse.Namespace) -> int:
+    """Webcam frames through the tracker and the mapping, keyboard pedals (a terminal)."""
+    import select
+    import termios
+    import time
+    import tty
+
+    import cv2
+
+    from ..teleop.camera import load_camera
+    from ..teleop.geometry import load_handle
+    from ..teleop.pedals import KeyboardPedals, KeyEvent
+    from ..teleop.tracker import HandleTracker
+
+    camera = load_camera(a.intrinsics)
+    trackers = {"right": HandleTracker(load_handle(a.handle), camera),
+                "left": HandleTracker(load_handle(a.handle, a.left_first_id), camera)}  # fmt: skip
+    capture = cv2.VideoCapture(a.camera)
+    if not capture.isOpened():
+        raise UsageError(f"--camera {a.camera}: no such camera (or it is busy)")
+    capture.set(cv2.CAP_PROP_FRAME_WIDTH, camera.width)
+    capture.set(cv2.CAP_PROP_FRAME_HEIGHT, camera.height)
+    robot, session = _session(a)
+    keys = KeyboardPedals()
+    print("space: dead-man (hold), w/s: lift or drive, a/d: gripper or turn, tab: mode, "
+          "esc or x: e-stop, Ctrl-C: quit", file=sys.stderr)  # fmt: skip
+    saved = termios.tcgetattr(sys.stdin) if sys.stdin.isatty() else None
+    try:
+        if saved is not None:
+            tty.setcbreak(sys.stdin)
+        start = time.monotonic()
+        while True:
+            ok, image = capture.read()
+            t = time.monotonic() - start
+            while select.select([sys.stdin], [], [], 0.0)[0]:
+                char = sys.stdin.read(1)
+                keys.feed(KeyEvent(KEY_NAMES.get(char, char), t))
+            if not ok:
+                raise UsageError(f"--camera {a.camera}: no more frames")
+            grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+            if grey.shape != (camera.height, camera.width):
+                grey = cv2.resize(grey, (camera.width, camera.height))
+            handles = {side: tr.update(grey, t) for side, tr in trackers.items()}
+            step = session.step(t, handles, keys.read(t))
+            sys.stdout.write("\r" + _step_line(step, robot)[:150].ljust(150))
+            sys.stdout.flush()
+            if step.stopped:
+                print()
+                return EXIT_OK
+    finally:
+        if saved is not None:
+            termios.tcsetattr(sys.stdin, termios.TCSADRAIN, saved)
+        capture.release()
+
+
+def _mapping_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--precise", action="store_true", help="precise mode: half the motion")
+
+
 def _handle_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--handle", default=DEFAULT_HANDLE, help="handle of handles.toml: "
                    f"handle26 or handle6 ({DEFAULT_HANDLE})")  # fmt: skip
@@ -153,7 +279,7 @@ def _handle_options(p: argparse.ArgumentParser) -> None:
 def register(commands: Commands) -> None:
     teleop = commands.add(
         "teleop",
-        "the teleoperation handle: tags to print, camera, tracking, accuracy bench",
+        "the teleoperation handle: tags, camera, tracking, bench, mapping onto the arms",
         "A handle with ArUco tags on its faces is tracked by a camera (6-D pose, filtered).",
         EXAMPLES,
         lambda a: _usage(teleop),
@@ -199,6 +325,23 @@ def register(commands: Commands) -> None:
     p.add_argument("--out", default="bench/results/teleop", metavar="DIR", help="output folder")
     p.add_argument("--quick", action="store_true", help="a few frames only (a smoke test)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p = action("synth", "write a synthetic handle trajectory (CSV) to replay", cmd_synth)
+    p.add_argument("--seconds", type=Number(0.1, 3600.0), default=4.0, help="duration, s (4)")
+    p.add_argument("--rate", type=Number(1.0, 1000.0), default=30.0, help="frames per s (30)")
+    p.add_argument("--out", required=True, metavar="CSV", help="output file")
+    p = action("replay", "map a handle trajectory (CSV) onto the arms of the kinematic "
+               "stand-in robot", cmd_replay)  # fmt: skip
+    p.add_argument("trajectory", metavar="CSV", help="t,arm,x,y,z,qw,qx,qy,qz[,pedals] rows")
+    _mapping_options(p)
+    p.add_argument("--every", type=count(1, 100000), default=1, help="print every Nth frame (1)")
+    p = action("live", "map a webcam's handles onto the stand-in robot, keyboard pedals",
+               cmd_live)  # fmt: skip
+    p.add_argument("--camera", type=count(0, 99), default=0, help="cv2.VideoCapture index (0)")
+    p.add_argument("--intrinsics", required=True, metavar="TOML", help="camera intrinsics file")
+    p.add_argument("--handle", default=DEFAULT_HANDLE, help=f"handle shape ({DEFAULT_HANDLE})")
+    p.add_argument("--left-first-id", type=TAG_ID, default=17,
+                   help="first tag id of the left hand's handle (17)")  # fmt: skip
+    _mapping_options(p)
 
 
 def _usage(parser: argparse.ArgumentParser) -> int:

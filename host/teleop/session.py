@@ -8,7 +8,9 @@ so the hands stay in view as the lifts move: tilt = atan2(head z - carriage z, L
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -85,3 +87,15 @@ class TeleopSession:
     @property
     def mode(self) -> Mode:
         return self.pedals.mode
+
+
+class FrameLike(Protocol):
+    t: float
+    handles: dict[str, HandleLike | None]
+    pedals: PedalState
+
+
+def replay(session: TeleopSession, frames: Iterable[FrameLike]) -> Iterator[SessionStep]:
+    """Each frame of a trajectory through the session, in order."""
+    for frame in frames:
+        yield session.step(frame.t, frame.handles, frame.pedals)
