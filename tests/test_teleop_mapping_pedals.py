@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pytest
-from aharobot.teleop.mapping import ArmMapping, Status
+from aharobot.teleop.mapping import CAMERA_FACING_OPERATOR, PRECISE_SCALE, ArmMapping, Status
 from aharobot.teleop.pedals import (
     BASE_SPEED_M_S,
     BASE_TURN_RAD_S,
@@ -162,3 +162,21 @@ def test_one_arm_lost_holds_while_the_other_tracks() -> None:
     step = s.step(1.0, {"right": None, "left": Handle()}, PedalState(dead_man=True))
     assert step.arms["right"].status == Status.LOST
     assert step.arms["left"].status == Status.TRACKING
+
+
+def test_the_precise_key_halves_the_motion_without_moving_the_arm() -> None:
+    robot, s = session()
+    keys = KeyboardPedals()
+    keys.feed(KeyEvent("space", 0.0))
+    s.step(0.0, {side: Handle() for side in SIDES}, keys.read(0.0))  # engages
+    before = robot.arm_pose("right")
+    keys.feed(KeyEvent("p", 0.1))
+    keys.feed(KeyEvent("space", 0.1))
+    step = s.step(0.1, {side: Handle() for side in SIDES}, keys.read(0.1))
+    assert step.commands.precise and step.arms["right"].status == Status.ENGAGED
+    np.testing.assert_allclose(robot.arm_pose("right"), before, atol=1e-9)
+    moved_handle = Handle(np.array([0.02, 0.0, 0.5]))
+    s.step(0.2, {side: moved_handle for side in SIDES}, keys.read(0.2))
+    moved = robot.arm_pose("right")[:3, 3] - before[:3, 3]
+    np.testing.assert_allclose(moved, PRECISE_SCALE * (CAMERA_FACING_OPERATOR @ [0.02, 0, 0]),
+                               atol=1e-6)  # fmt: skip

@@ -164,19 +164,20 @@ def _session(a: argparse.Namespace):
 
     robot = KinematicRobot()
     mappings = {side: ArmMapping(side, robot.arms[side], robot) for side in SIDES}
-    for mapping in mappings.values():
-        mapping.precise = a.precise
-    return robot, TeleopSession(robot, mappings)
+    session = TeleopSession(robot, mappings)
+    session.pedals.precise = a.precise  # the precise key toggles it from here
+    return robot, session
 
 
 def _step_line(step, robot) -> str:
     if step.stopped:
         return f"{step.t:8.3f}  E-STOP: nothing is sent any more"
+    mode = step.commands.mode.value + (" precise" if step.commands.precise else "")
     arms = []
     for side, arm in step.arms.items():
         xyz = " ".join(f"{v * 1000:.0f}" for v in robot.arm_pose(side)[:3, 3])
         arms.append(f"{side} {arm.status.value} [{xyz}]" + (f" ({arm.note})" if arm.note else ""))
-    return f"{step.t:8.3f}  {step.commands.mode.value}  " + "  ".join(arms)
+    return f"{step.t:8.3f}  {mode}  " + "  ".join(arms)
 
 
 def cmd_replay(a: argparse.Namespace) -> int:
@@ -235,7 +236,7 @@ def cmd_live(a: argparse.Namespace) -> int:
     robot, session = _session(a)
     keys = KeyboardPedals()
     print("space: dead-man (hold), w/s: lift or drive, a/d: gripper or turn, tab: mode, "
-          "esc or x: e-stop, Ctrl-C: quit", file=sys.stderr)  # fmt: skip
+          "p: precise, esc or x: e-stop, Ctrl-C: quit", file=sys.stderr)  # fmt: skip
     saved = termios.tcgetattr(sys.stdin) if sys.stdin.isatty() else None
     try:
         if saved is not None:

@@ -33,6 +33,7 @@ class PedalState:
     mode_pressed: bool = False  # the mode pedal is down (a press toggles the mode)
     dead_man: bool = False  # held: motion allowed
     estop: bool = False
+    precise_pressed: bool = False  # the precise-mode key (a press toggles it)
 
 
 def dead_zone(value: float, zone: float = DEAD_ZONE) -> float:
@@ -48,6 +49,7 @@ class Commands:
     """One step's pedal commands: base velocity, lift velocity, gripper rate."""
 
     mode: Mode
+    precise: bool = False  # precise mode: half the motion
     v: float = 0.0  # m/s
     w: float = 0.0  # rad/s
     lift_speed: float = 0.0  # m/s, + up
@@ -56,22 +58,27 @@ class Commands:
 
 @dataclass
 class PedalCommands:
-    """The pedal state machine: the mode toggles on each press of the mode pedal; without
-    the dead-man pedal every command is zero."""
+    """The pedal state machine: the mode toggles on each press of the mode pedal, precise
+    mode on each press of its key; without the dead-man pedal every motion command is zero."""
 
     mode: Mode = Mode.ARM
-    _was_pressed: bool = False
+    precise: bool = False
+    _was_pressed: tuple[bool, bool] = (False, False)
 
     def update(self, state: PedalState) -> Commands:
-        if state.mode_pressed and not self._was_pressed:
+        mode_was, precise_was = self._was_pressed
+        if state.mode_pressed and not mode_was:
             self.mode = Mode.BASE if self.mode == Mode.ARM else Mode.ARM
-        self._was_pressed = state.mode_pressed
+        if state.precise_pressed and not precise_was:
+            self.precise = not self.precise
+        self._was_pressed = (state.mode_pressed, state.precise_pressed)
         if not state.dead_man or state.estop:
-            return Commands(self.mode)
+            return Commands(self.mode, self.precise)
         a0, a1 = (dead_zone(a) for a in state.axes)
         if self.mode == Mode.BASE:
-            return Commands(self.mode, v=BASE_SPEED_M_S * a0, w=BASE_TURN_RAD_S * a1)
-        return Commands(self.mode, lift_speed=LIFT_SPEED_M_S * a0,
+            return Commands(self.mode, self.precise, v=BASE_SPEED_M_S * a0,
+                            w=BASE_TURN_RAD_S * a1)  # fmt: skip
+        return Commands(self.mode, self.precise, lift_speed=LIFT_SPEED_M_S * a0,
                         gripper_rate=GRIPPER_RATE_PER_S * a1)  # fmt: skip
 
 
@@ -113,10 +120,11 @@ class LinePedals:
             return PedalState()
 
 
-# The keyboard: w/s axis 0, a/d axis 1 (d = +), tab the mode pedal, space the dead-man,
-# escape or x the e-stop (latched by the session).
+# The keyboard: w/s axis 0, a/d axis 1 (d = +), tab the mode pedal, p precise mode, space
+# the dead-man, escape or x the e-stop (latched by the session).
 KEY_AXES = {"w": (0, 1.0), "s": (0, -1.0), "d": (1, 1.0), "a": (1, -1.0)}
 KEY_MODE = "tab"
+KEY_PRECISE = "p"
 KEY_DEAD_MAN = "space"
 KEYS_ESTOP = ("escape", "x")
 
@@ -154,4 +162,5 @@ class KeyboardPedals:
             axis, value = KEY_AXES[key]
             axes[axis] += value
         return PedalState((max(-1.0, min(1.0, axes[0])), max(-1.0, min(1.0, axes[1]))),
-                          KEY_MODE in held, KEY_DEAD_MAN in held, self._estop)  # fmt: skip
+                          KEY_MODE in held, KEY_DEAD_MAN in held, self._estop,
+                          KEY_PRECISE in held)  # fmt: skip

@@ -70,8 +70,10 @@ class TeleopSession:
             if not self.stopped:
                 self.robot.estop()  # latched: a new session is needed to move again
                 self.stopped = True
-            return SessionStep(t, Commands(self.pedals.mode), {}, stopped=True)
+            return SessionStep(t, Commands(self.pedals.mode, self.pedals.precise), {}, stopped=True)
         commands = self.pedals.update(state)
+        for mapping in self.mappings.values():
+            mapping.precise = commands.precise  # a change re-engages: the arm does not move
         arms = {side: m.step(handles.get(side), state.dead_man, commands.lift_speed * dt)
                 for side, m in self.mappings.items()}  # fmt: skip
         for side in self.mappings:
