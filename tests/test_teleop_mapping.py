@@ -175,3 +175,15 @@ def test_no_motion_without_the_dead_man_pedal() -> None:
     before = robot.arm_pose(SIDE)
     assert walk(mapping, [[0.05, 0.0, 0.0]])[0].status == Status.ENGAGED
     np.testing.assert_allclose(robot.arm_pose(SIDE), before, atol=TOL_M)
+
+
+def test_engaging_starts_from_where_the_robot_is_now() -> None:
+    robot, mapping = engaged()
+    mapping.step(None, dead_man=True)  # holding: something else moves the arm meanwhile
+    moved_to = robot.arm_pose(SIDE)
+    moved_to[1, 3] += 0.05
+    robot.q[SIDE] = robot.arms[SIDE].ik(moved_to, robot.q[SIDE])
+    assert walk(mapping, [[0.0, 0.0, 0.0]])[0].status == Status.ENGAGED
+    walk(mapping, [[0.01, 0.0, 0.0]])
+    np.testing.assert_allclose(robot.arm_pose(SIDE)[:3, 3] - moved_to[:3, 3],
+                               M @ [0.01, 0.0, 0.0], atol=TOL_M)  # fmt: skip

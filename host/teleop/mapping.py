@@ -143,7 +143,8 @@ class ArmMapping:
                                   f"{np.degrees(turned):.0f} deg in one frame")  # fmt: skip
         if not dead_man:
             return self._hold(Status.RELEASED, "dead-man pedal released")
-        if not self.engaged:
+        if not self.engaged:  # from where the arm is: it may have been moved while held
+            self.q = np.asarray(self.robot.joint_positions(self.side), dtype=float)
             self._handle0, self._tool0 = (p, r), self.kinematics.fk(self.q)
             self.engaged = True
             return ArmStep(Status.ENGAGED)
