@@ -1,7 +1,7 @@
 """The handle's pose to an arm's joint targets: clutch, precise mode, workspace limits,
 inverse kinematics, and the safety holds (tracking lost, pose jumps, dead-man released).
 
-Clutch: engaging captures the handle's pose H0 and the arm's commanded tool pose E0; from
+Clutch: engaging captures the handle's pose H0 and the arm's present tool pose E0; from
 then on the tool moves by the handle's motion since H0 (turned into the robot's frame by
 `camera_to_robot`), p = p_E0 + s M (p_H - p_H0), R = (M R_H R_H0^T M^T)^s R_E0, with
 s = 1, or PRECISE_SCALE in precise mode. Engaging sends nothing, so it never moves the arm.
