@@ -151,6 +151,17 @@ int16_t offset_counts(float offset_rad) {
   return static_cast<int16_t>(k);
 }
 
+uint32_t ticks_for(uint32_t interval_us, uint32_t tick_period_us, uint32_t lo, uint32_t hi) {
+  const uint32_t p = tick_period_us == 0 ? 1u : tick_period_us;
+  const uint32_t n = static_cast<uint32_t>((static_cast<uint64_t>(interval_us) + p / 2u) / p);
+  return n < lo ? lo : (n > hi ? hi : n);
+}
+
+uint32_t dither_ticks(const proto::JointConfig& c, uint32_t tick_period_us) {
+  const uint32_t us = static_cast<uint32_t>(c.dither_period) * kReferenceTickUs;
+  return ticks_for(us, tick_period_us, control::Dither::kMinPeriod, control::Dither::kMaxPeriod);
+}
+
 Verdict to_control(const proto::JointConfig& c, uint32_t tick_period_us,
                    control::JointConfig& out) {
   namespace f = jc_field;
@@ -217,7 +228,7 @@ Verdict to_control(const proto::JointConfig& c, uint32_t tick_period_us,
   k.u_max = static_cast<float>(c.u_max);
   k.u_bias = static_cast<float>(c.u_b);
   k.u_dither = static_cast<float>(c.u_s);
-  k.dither_period = c.dither_period;
+  k.dither_period = static_cast<uint8_t>(dither_ticks(c, tick_period_us));
   k.n_motors = c.motors_count;
   for (uint8_t i = 0; i < control::kMaxMotors; ++i) {
     const bool used = i < c.motors_count;

@@ -85,6 +85,16 @@ void fallback_name(uint8_t index, char (&out)[kNameBytes]);
 proto::Verdict to_control(const proto::JointConfig& c, uint32_t tick_period_us,
                           control::JointConfig& out);
 
+// The whole number of ticks nearest to `interval_us` at this tick period, within
+// [lo, hi]: how a time in the configuration becomes a count at configuration time.
+uint32_t ticks_for(uint32_t interval_us, uint32_t tick_period_us, uint32_t lo, uint32_t hi);
+
+// The dither period in this board's ticks. JOINT_CONFIG's dither_period counts ticks of
+// the 15 ms reference tick (the wire stays as it was, and at 15 ms nothing changes), so a
+// tick rate change keeps the dither's period in seconds.
+uint32_t dither_ticks(const proto::JointConfig& c, uint32_t tick_period_us);
+constexpr uint32_t kReferenceTickUs = 15000;
+
 // Offset (servo shaft angle at joint zero, rad) as a raw encoder count 0..4095.
 int16_t offset_counts(float offset_rad);
 

@@ -79,6 +79,8 @@ ServoJoints::ServoJoints(servo::Transport& link, const servo::BusConfig& bus, Cl
       period_us_(period_us),
       fault_ticks_(fault_ticks),
       health_reads_(false),
+      health_every_(ticks_for(kHealthReadIntervalUs, period_us, 1u, 0xFFFFu)),
+      health_wait_(0),
       estop_(false),
       faults_raised_(0),
       servos_(link, bus, clock, host, table_, fault_ticks) {
@@ -216,7 +218,10 @@ void ServoJoints::run(uint32_t now_us) {
   for (uint8_t j = 0; j < table_.count; ++j) step_joint(j, now_us);
   set_outputs();
   servos_.write_outputs(estop_);
-  if (health_reads_) servos_.read_health();
+  if (health_reads_ && ++health_wait_ >= health_every_) {
+    health_wait_ = 0;
+    servos_.read_health();
+  }
 }
 
 void ServoJoints::check_error_bits() {

@@ -19,6 +19,10 @@ namespace app {
 
 class ServoJoints final : public JointGroup {
  public:
+  // One servo's health block is read every this long (at least every tick), whatever the
+  // tick period: the bus time it costs stays the same share of each second.
+  static constexpr uint32_t kHealthReadIntervalUs = 15000;
+
   ServoJoints(servo::Transport& link, const servo::BusConfig& bus, Clock& clock, HostLink& host,
               StreamWatchdog& watchdog, uint32_t period_us, uint8_t fault_ticks);
 
@@ -36,6 +40,8 @@ class ServoJoints final : public JointGroup {
   const ServoSet& servos() const { return servos_; }
   ServoSet& servos() { return servos_; }
   void set_health_reads(bool on) { health_reads_ = on; }
+  // Ticks between two health reads at the current tick period.
+  uint32_t health_read_ticks() const { return health_every_; }
 
   // JointGroup
   uint8_t joint_count() const override { return table_.count; }
@@ -98,6 +104,8 @@ class ServoJoints final : public JointGroup {
   uint32_t period_us_;
   uint8_t fault_ticks_;
   bool health_reads_;
+  uint32_t health_every_;  // ticks between health reads (kHealthReadIntervalUs)
+  uint32_t health_wait_;   // ticks since the last one
   bool estop_;
   uint32_t faults_raised_;
   JointTable table_;

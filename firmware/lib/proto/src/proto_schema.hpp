@@ -12,7 +12,7 @@ namespace proto {
 
 constexpr uint8_t kProtocolVersion = 1;
 // First 4 bytes of SHA-256 over the parsed schema; reported in INFO.
-constexpr uint32_t kSchemaHash = 0x1a3a5c8du;
+constexpr uint32_t kSchemaHash = 0x7f0fc1b1u;
 // Header: version u8, message id u8, sequence u16 LE.
 constexpr size_t kHeaderBytes = 4;
 constexpr size_t kCrcBytes = 4;     // CRC-32/ISO-HDLC of header + payload, LE
@@ -1067,7 +1067,7 @@ struct JointConfig {
   int16_t u_b;
   // [pwm] dither amplitude
   int16_t u_s;
-  // [ticks] sign of the dither flips every period/2 ticks
+  // [ticks] dither period in 15 ms reference ticks, a time (period x 15 ms): the sign flips every period/2 of them, the board rounds it to its own ticks (at least 2)
   uint8_t dither_period;
   bool dither_enable;
   bool counter_drive_enable;
