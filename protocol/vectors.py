@@ -157,6 +157,7 @@ def command_samples() -> list[Sample]:
         ("estop", 9, {}, "estop"),
         ("clear_fault", 10, {"joint_mask": 0b11}, "clear_fault"),
         ("set_telemetry", 11, {"divider": 1, "health_period_ms": 1000}, "set_telemetry"),
+        ("set_tick_rate", 60, {"tick_period_us": 5000}, "set_tick_rate"),
         ("get_joint_config", 12, {"joint": 1}, "get_joint_config"),
     ]
 

@@ -54,3 +54,31 @@ TEST_CASE("the dither keeps its period in seconds at 15 ms and 5 ms ticks") {
   REQUIRE(app::to_control(c, 100000, k).ok());
   CHECK(k.dither_period == control::Dither::kMinPeriod);
 }
+
+TEST_CASE("SET_TICK_RATE: a new period between ticks, refused when powered or the bus is too slow") {
+  Rig rig;
+  app::Board& b = rig.make_unwatched();
+  rig.ticks(3);
+  auto out = rig.send(proto::SetTickRate{5000});
+  CHECK(fake::is_ack(out, proto::MsgId::kSetTickRate));
+  CHECK(b.tick_period_us() == 5000);
+  CHECK(b.controller(0).config().period_s == doctest::Approx(0.005f));
+  rig.ticks(3);
+  // Twelve servos' SYNC_READ and SYNC_WRITE do not fit in 80 % of 1 ms.
+  out = rig.send(proto::SetTickRate{1000});
+  CHECK(fake::error_code(out) == proto::ErrorCode::kOutOfRange);
+  CHECK(b.tick_period_us() == 5000);
+  out = rig.send(proto::SetTorque{0x01, true});
+  REQUIRE(fake::is_ack(out, proto::MsgId::kSetTorque));
+  out = rig.send(proto::SetTickRate{15000});
+  CHECK(fake::error_code(out) == proto::ErrorCode::kBusy);
+  CHECK(b.tick_period_us() == 5000);
+}
+
+TEST_CASE("SET_TICK_RATE on a lift board: not supported") {
+  Rig rig(proto::BoardRole::kLift);
+  app::Board& b = rig.make();
+  const uint32_t before = b.tick_period_us();
+  CHECK(fake::error_code(rig.send(proto::SetTickRate{5000})) == proto::ErrorCode::kNotSupported);
+  CHECK(b.tick_period_us() == before);
+}

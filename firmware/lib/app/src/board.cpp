@@ -16,13 +16,16 @@ proto::BoardRole known_role(proto::BoardRole role) {
   return proto::is_known(role) ? role : proto::BoardRole::kArm;
 }
 
+// A lift board's step generator plans at most this far ahead.
+constexpr uint32_t kLiftMaxTickUs = lift::StepGenerator::kMaxTickNs / 1000u;
+// A new tick period is refused when the servo bus already needs more than this share of it.
+constexpr uint32_t kBusSharePercent = 80;
+
 uint32_t tick_period(const BoardOptions& o) {
   uint32_t p = o.tick_period_us;
   if (p < 1000u) p = 1000u;
   if (p > 1000000u) p = 1000000u;
-  // A lift board's step generator plans at most this far ahead.
-  const uint32_t lift_max = lift::StepGenerator::kMaxTickNs / 1000u;
-  if (known_role(o.role) == proto::BoardRole::kLift && p > lift_max) p = lift_max;
+  if (known_role(o.role) == proto::BoardRole::kLift && p > kLiftMaxTickUs) p = kLiftMaxTickUs;
   return p;
 }
 
@@ -50,7 +53,9 @@ Board::Board(servo::Transport& servo_link, HostSink& host, Clock& clock, Storage
       last_tick_us_(0),
       tick_(0),
       last_overrun_log_us_(0),
-      overrun_logged_(false) {
+      overrun_logged_(false),
+      bus_peak_us_(0),
+      bus_peak_prev_us_(0) {
   copy_text(name_, sizeof name_, options.name != nullptr ? options.name : proto::name_of(role_));
   memset(&stats_, 0, sizeof stats_);
   // The role's one wiring decision: which joint groups this board has.
@@ -113,6 +118,8 @@ void Board::on_board_message(const proto::Header& h, const proto::Message& m) {
       servo_.set_health_reads(telemetry_.health_on());
       return host_.ack(h);
     }
+    case proto::MsgId::kSetTickRate:
+      return on_set_tick_rate(h, m.body.set_tick_rate);
     case proto::MsgId::kGetLinkStats:
       return telemetry_.send_link_stats(watchdog_.trips(), servo_.servos());
     case proto::MsgId::kSaveConfig:
@@ -234,6 +241,31 @@ bool Board::estop_latched() const {
   return false;
 }
 
+void Board::on_set_tick_rate(const proto::Header& h, const proto::SetTickRate& m) {
+  // A lift board's rails always hold their position: its step timing stays as built.
+  if (role_ == proto::BoardRole::kLift) return host_.error(h, ErrorCode::kNotSupported);
+  const uint32_t p = m.tick_period_us;
+  for (uint8_t j = 0; j < servo_.joint_count(); ++j) {
+    if (servo_.joint_powered(j)) return host_.error(h, ErrorCode::kBusy);
+  }
+  // The bus work of a tick does not shrink with the period: refuse a period it would fill.
+  if (static_cast<uint64_t>(recent_bus_us()) * 100u > static_cast<uint64_t>(p) * kBusSharePercent) {
+    return host_.error(h, ErrorCode::kOutOfRange, 0);
+  }
+  uint8_t bad = 0;
+  if (!check_table(servo_.table(), p, &bad).ok()) return host_.error(h, ErrorCode::kInconsistent, 0);
+  period_us_ = p;
+  servo_.set_period(p);
+  Text t;
+  t.s("tick period ").u(p).s(" us");
+  host_.log(LogLevel::kInfo, t);
+  host_.ack(h);
+}
+
+uint32_t Board::recent_bus_us() const {
+  return bus_peak_us_ > bus_peak_prev_us_ ? bus_peak_us_ : bus_peak_prev_us_;
+}
+
 // ---- tick -----------------------------------------------------------------------------
 
 void Board::tick(uint32_t now_us) {
@@ -275,6 +307,11 @@ void Board::finish_tick(uint32_t now_us, uint32_t t0) {
   if (bus.tick_us > s.max_bus_us) s.max_bus_us = bus.tick_us;
   s.sum_tick_us += dt;
   s.sum_bus_us += bus.tick_us;
+  if (bus.tick_us > bus_peak_us_) bus_peak_us_ = bus.tick_us;
+  if (s.ticks % kBusWindowTicks == 0) {
+    bus_peak_prev_us_ = bus_peak_us_;
+    bus_peak_us_ = 0;
+  }
   if (dt <= period_us_) return;
   ++s.overruns;
   // At most one line a second, so an overloaded board does not flood the link.

@@ -44,7 +44,7 @@ struct BoardOptions {
   proto::BoardRole role = proto::BoardRole::kArm;
   const char* name = nullptr;             // copied (at most 16 chars); default: role name
   uint32_t boot_id = 0;                   // random per boot, from the glue
-  uint32_t tick_period_us = 15000;        // 1000 .. 1000000
+  uint32_t tick_period_us = 15000;        // 1000 .. 1000000; SET_TICK_RATE changes it
   uint32_t watchdog_timeout_us = 300000;  // 0 turns the watchdog off
   WatchdogAction watchdog_action = WatchdogAction::kHold;
   uint8_t telemetry_divider = 0;          // until SET_TELEMETRY: quiet link
@@ -128,6 +128,10 @@ class Board final : private HostLink::Handler {
   void on_board_message(const proto::Header& h, const proto::Message& m);
   void on_hello(const proto::Hello& m);
   void on_ping(const proto::Header& h, const proto::Ping& m);
+  // SET_TICK_RATE: a new period, every per-tick constant derived again from it.
+  void on_set_tick_rate(const proto::Header& h, const proto::SetTickRate& m);
+  // The largest servo bus time of a tick over the last one or two windows of ticks.
+  uint32_t recent_bus_us() const;
   void send_info();
   void send_standing_notes();
   // The group holding board joint `joint`, and its index there.
@@ -157,6 +161,9 @@ class Board final : private HostLink::Handler {
   uint32_t last_overrun_log_us_;
   bool overrun_logged_;
   BoardStats stats_;    // the tick's share; stats() adds the rooms' counters
+  static constexpr uint32_t kBusWindowTicks = 64;
+  uint32_t bus_peak_us_;       // largest tick bus time in the current window
+  uint32_t bus_peak_prev_us_;  // ... in the window before
 };
 
 }  // namespace app

@@ -130,6 +130,13 @@ bool ServoJoints::restore_defaults(proto::BoardRole role) {
   return true;
 }
 
+void ServoJoints::set_period(uint32_t period_us) {
+  period_us_ = period_us;
+  health_every_ = ticks_for(kHealthReadIntervalUs, period_us, 1u, 0xFFFFu);
+  health_wait_ = 0;
+  for (uint8_t j = 0; j < table_.count; ++j) configure_controller(j);
+}
+
 void ServoJoints::configure_controller(uint8_t j) {
   control::JointConfig k;
   const proto::Verdict v = to_control(table_.joints[j].cfg, period_us_, k);

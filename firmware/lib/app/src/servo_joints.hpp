@@ -40,6 +40,9 @@ class ServoJoints final : public JointGroup {
   const ServoSet& servos() const { return servos_; }
   ServoSet& servos() { return servos_; }
   void set_health_reads(bool on) { health_reads_ = on; }
+  // A new tick period (every joint disabled): the controllers and the health read interval
+  // are derived again from it.
+  void set_period(uint32_t period_us);
   // Ticks between two health reads at the current tick period.
   uint32_t health_read_ticks() const { return health_every_; }
 

@@ -12,7 +12,7 @@ namespace proto {
 
 constexpr uint8_t kProtocolVersion = 1;
 // First 4 bytes of SHA-256 over the parsed schema; reported in INFO.
-constexpr uint32_t kSchemaHash = 0x7f0fc1b1u;
+constexpr uint32_t kSchemaHash = 0x73f99fdfu;
 // Header: version u8, message id u8, sequence u16 LE.
 constexpr size_t kHeaderBytes = 4;
 constexpr size_t kCrcBytes = 4;     // CRC-32/ISO-HDLC of header + payload, LE
@@ -533,6 +533,7 @@ enum class MsgId : uint8_t {
   kLiftStatus = 0x42,
   kBusExchange = 0x50,
   kBusReply = 0x51,
+  kSetTickRate = 0x60,
 };
 
 // One joint as the board names it.
@@ -1368,6 +1369,22 @@ struct BusReply {
   static uint8_t broken_rule(const BusReply&) { return kNoField; }
 };
 
+// A new tick period for the joint loop, applied between two ticks: every per-tick constant (controller period, dither, health reads) is derived again from it, and INFO reports it. ACK; ERROR busy while a joint is powered, not_supported on a lift board, out_of_range when the servo bus time of the last ticks exceeds 80 % of the new period, inconsistent when a joint's configuration is invalid at that period.
+struct SetTickRate {
+  static constexpr MsgId kId = MsgId::kSetTickRate;
+  static constexpr Direction kDirection = Direction::kToBoard;
+  static constexpr size_t kMinPayload = 4;
+  static constexpr size_t kMaxPayload = 4;
+  // [us]
+  uint32_t tick_period_us;
+
+  template <class V, class S>
+  static bool visit(V& v, S& s) {
+    return v.number(NumInfo<uint32_t>{0, "tick_period_us", 1000u, 1000000u, false, 0u}, s.tick_period_us);
+  }
+  static uint8_t broken_rule(const SetTickRate&) { return kNoField; }
+};
+
 // Any message, tagged by id.
 struct Message {
   MsgId id;
@@ -1398,6 +1415,7 @@ struct Message {
     LiftStatus lift_status;
     BusExchange bus_exchange;
     BusReply bus_reply;
+    SetTickRate set_tick_rate;
   } body;
 };
 
@@ -1457,6 +1475,8 @@ auto with_body(M& msg, F& f) -> decltype(f.unknown()) {
       return f(msg.body.bus_exchange);
     case MsgId::kBusReply:
       return f(msg.body.bus_reply);
+    case MsgId::kSetTickRate:
+      return f(msg.body.set_tick_rate);
   }
   return f.unknown();
 }
@@ -1487,6 +1507,7 @@ constexpr const char* const kGetLiftStatusFieldNames[] = {nullptr};
 constexpr const char* const kLiftStatusFieldNames[] = {"axes", "axes.axis", "axes.state", "axes.position", "axes.switch_active"};
 constexpr const char* const kBusExchangeFieldNames[] = {"packet", "packet.value"};
 constexpr const char* const kBusReplyFieldNames[] = {"ref_seq", "result", "bus_time_us", "reply", "reply.value"};
+constexpr const char* const kSetTickRateFieldNames[] = {"tick_period_us"};
 
 constexpr MessageMeta kMessages[] = {
     {0x01, "hello", Direction::kToBoard, 5, 5, 2, kHelloFieldNames},
@@ -1515,8 +1536,9 @@ constexpr MessageMeta kMessages[] = {
     {0x42, "lift_status", Direction::kToHost, 1, 15, 5, kLiftStatusFieldNames},
     {0x50, "bus_exchange", Direction::kToBoard, 7, 65, 2, kBusExchangeFieldNames},
     {0x51, "bus_reply", Direction::kToHost, 6, 134, 5, kBusReplyFieldNames},
+    {0x60, "set_tick_rate", Direction::kToBoard, 4, 4, 1, kSetTickRateFieldNames},
 };
-constexpr size_t kMessageCount = 26;
+constexpr size_t kMessageCount = 27;
 
 constexpr const MessageMeta* find_message(uint8_t id) {
   for (const MessageMeta& meta : kMessages) {
