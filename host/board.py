@@ -19,7 +19,7 @@ import random
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from aharobot.protocol import Message, Rejection, SchemaMismatchError, check_board, default_codec
 from aharobot.protocol import messages as m
@@ -518,6 +518,13 @@ class Board:
         self._command(m.SetTelemetry(divider=divider, health_period_ms=period_ms))
         self.telemetry_divider = divider
         self.health_period_s = health_period_s
+
+    def set_tick_rate(self, rate_hz: float) -> None:
+        """The joint loop's tick rate (SET_TICK_RATE; every joint must be off). The board
+        refuses a rate its servo bus cannot serve (ERROR out_of_range)."""
+        period_us = round(1e6 / rate_hz)
+        self._command(m.SetTickRate(tick_period_us=period_us))
+        self._info = replace(self.info, tick_period_us=period_us)
 
     def divider_for(self, rate_hz: float) -> int:
         """The telemetry divider closest to `rate_hz` (at least every tick, at most 255)."""

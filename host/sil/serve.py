@@ -187,17 +187,32 @@ def _report_storage(name: str, board: SilBoard) -> SilBoard:
     return board
 
 
+# `--rate-hz` periods are whole multiples of this, so boards of different rates still
+# share a coarse base period (66.7 Hz: 15 ms, 400 Hz: 2.5 ms).
+RATE_STEP_US = 500
+
+
+def tick_period_of(rate_hz: float) -> int:
+    """The tick period (us) of `--rate-hz`: 1 .. 1000 Hz, rounded to RATE_STEP_US."""
+    if not 1.0 <= rate_hz <= 1000.0:
+        raise UsageError(f"--rate-hz must be within 1 .. 1000, got {rate_hz:g}")
+    return max(2 * RATE_STEP_US, round(1e6 / rate_hz / RATE_STEP_US) * RATE_STEP_US)
+
+
 def make_board(kind: str, seed: int, storage_dir: Path | None,
-               plant: Any = None) -> tuple[str, SimulatedDevice]:  # fmt: skip
+               plant: Any = None, tick_period_us: int | None = None,
+               ) -> tuple[str, SimulatedDevice]:  # fmt: skip
     """A simulated board by kind; its configuration slots persist in storage_dir if given.
     `plant` is a `bench.session.SimSetup` (friction, backlash, parameter file, servos
-    mounted the other way) for the arm and head; None: the default plant."""
+    mounted the other way) for the arm and head; None: the default plant.
+    `tick_period_us` is the arm and head boards' tick (None: the firmware's default)."""
     from aharobot.sim.board import SimulatedBoard
     from aharobot.sim.spec import arm_board_spec, head_board_spec
 
     from .sil_board import SilBoard  # builds/loads the firmware library
 
     boot_id = random.getrandbits(32)  # like the ESP32's hardware RNG: every start differs
+    tick: dict[str, Any] = {} if tick_period_us is None else {"tick_period_us": tick_period_us}
     params = plant.params() if plant is not None else None
     if kind in ("arm", "left_arm", "right_arm"):
         side = "right" if kind == "right_arm" else "left"
@@ -205,13 +220,13 @@ def make_board(kind: str, seed: int, storage_dir: Path | None,
         path = storage_dir / f"{name}.json" if storage_dir else None
         spec = plant.board_spec(side) if plant is not None else arm_board_spec(side, seed)
         sim = SimulatedBoard(spec, params=params)
-        return name, _report_storage(name, SilBoard(sim, role="arm", name=name,
-                                                    boot_id=boot_id, storage_path=path))
+        return name, _report_storage(name, SilBoard(sim, role="arm", name=name, boot_id=boot_id,
+                                                    storage_path=path, **tick))
     if kind == "head":
         path = storage_dir / "head.json" if storage_dir else None
         sim = SimulatedBoard(head_board_spec(seed), params=params)
         return "head", _report_storage("head", SilBoard(sim, role="head", boot_id=boot_id,
-                                                        storage_path=path))
+                                                        storage_path=path, **tick))
     if kind == "lift":
         # Two simulated rails; each carriage starts somewhere above its switch and the
         # board homes both at start-up.
@@ -239,7 +254,9 @@ def build_parser() -> argparse.ArgumentParser:
         "simulated STS3215 servos) behind pseudo-terminals. Each board's device path is printed "
         "on its own line; connect to it as to a real board, e.g. `aha --port PATH status`. "
         "Runs until interrupted (Ctrl-C).",
-        epilog="Example: aha sim --boards left_arm,head --link /tmp/aha-arm --link /tmp/aha-head",
+        epilog="Examples:\n"
+        "  aha sim --boards left_arm,head --link /tmp/aha-arm --link /tmp/aha-head\n"
+        "  aha sim --rate-hz 200 --link /tmp/aha-arm",
     )
     parser.add_argument(
         "--boards", default="arm",
@@ -254,6 +271,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="create a symlink PATH to a board's device (once per board, in --boards order)",
     )
     parser.add_argument("--seed", type=int, default=0, help="plant parameter spread seed")
+    parser.add_argument(
+        "--rate-hz", type=float, metavar="HZ",
+        help="joint loop rate of the arm and head boards, e.g. 200 (a 5 ms tick; rounded to "
+        "0.5 ms; default: the firmware's 66.7 Hz); SET_TICK_RATE changes it at run time",
+    )
     plant = parser.add_argument_group("simulated plant (arm and head boards)")
     plant.add_argument("--params", metavar="TOML", help="plant parameter overrides (sim/params)")
     plant.add_argument("--backlash-deg", type=float, help="backlash gap per servo (0.95)")
@@ -312,7 +334,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.storage.mkdir(parents=True, exist_ok=True)
     plant = plant_setup(parser, args)
     try:
-        devices = [make_board(kind, args.seed, args.storage, plant) for kind in kinds]
+        period = None if args.rate_hz is None else tick_period_of(args.rate_hz)
+        devices = [make_board(kind, args.seed, args.storage, plant, period) for kind in kinds]
     except (UsageError, KeyError, ValueError, OSError) as exc:
         # A bad parameter file or servo id: one line, exit 2.
         parser.error(str(exc).strip("'\""))

@@ -507,7 +507,11 @@ class SilBoard(NativeObject):
             self._lib, "aha_board_new_on_bus", ctypes.byref(self._callbacks),
             ctypes.byref(options), None if link is None else link.handle,
         )  # fmt: skip
-        self.tick_period_us = int(self._lib.aha_board_tick_period_us(self.handle))
+
+    @property
+    def tick_period_us(self) -> int:
+        """The firmware's tick period now (SET_TICK_RATE changes it between ticks)."""
+        return int(self._lib.aha_board_tick_period_us(self.handle))
 
     def start(self) -> None:
         """Configuration load and servo probe (done by the first step otherwise)."""
