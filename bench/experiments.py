@@ -19,6 +19,7 @@ from .catalogue import CONFIGS, SQUARE_KP  # noqa: F401  (CONFIGS: re-exported)
 from .session import Trace, counts_to_deg, counts_to_mm
 
 COUNTS_PER_RAD = 1.0 / RAD_PER_COUNT
+TICK_S = 0.015  # the firmware's default tick, the experiments' default sampling
 
 
 @dataclass

@@ -55,13 +55,17 @@ def prepare_out(out: str | Path) -> Path:
 
 
 def run_experiment(
-    target: Target, exp: Experiment, joint: str, changes: dict[str, Any] | None = None
-) -> tuple[Trace, dict[str, Any]]:
-    """One run: the experiment's own config changes, then `changes`, on `joint`."""
+    target: Target, exp: Experiment, joint: str, changes: dict[str, Any] | None = None,
+    board_stats: dict[str, int] | None = None,
+) -> tuple[Trace, dict[str, Any]]:  # fmt: skip
+    """One run: the experiment's own config changes, then `changes`, on `joint`. A
+    simulated board's counters at the end go into `board_stats` when given."""
     with open_session(target) as session:
         session.check_joint(joint)
         session.configure(joint, **{**exp.config, **(changes or {})})
         trace = session.run(joint, exp.offsets)
+        if board_stats is not None and session.sil is not None:
+            board_stats.update(session.sil.stats().values)
     return trace, exp.evaluate(trace)
 
 

@@ -35,6 +35,7 @@ class SimSetup:
     overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     flip_servos: tuple[int, ...] = ()  # servo ids mounted the other way than the firmware assumes
     encoder_zeros: Mapping[int, int] = field(default_factory=dict)  # servo id -> count at joint 0
+    tick_period_us: int | None = None  # the board's tick (None: the firmware's default)
 
     def params(self) -> Any:
         from aharobot.sim.params import default_params, load_params
@@ -132,7 +133,8 @@ class Session:
 
         setup = setup or SimSetup()
         plant = SimulatedBoard(setup.board_spec(side), params=setup.params())
-        sil = SilBoard(plant, role="arm", name=f"{side}_arm")
+        tick = {} if setup.tick_period_us is None else {"tick_period_us": setup.tick_period_us}
+        sil = SilBoard(plant, role="arm", name=f"{side}_arm", **tick)
         transport = SilTransport(sil)
         return cls(Board(Link(transport)), transport, sil)
 

@@ -34,7 +34,7 @@ import time
 import tomllib
 from collections.abc import Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -75,16 +75,19 @@ class Durations:
     repeat_n: int = 15
 
 
-def experiment(kind: str, d: Durations) -> ex.Experiment:
+def experiment(kind: str, d: Durations, tick_s: float = ex.TICK_S) -> ex.Experiment:
+    """A sweep experiment, sampled at the board's tick."""
     if kind == "stair":
-        return ex.stair(dwell_s=d.stair_dwell_s)
+        return ex.stair(dwell_s=d.stair_dwell_s, tick_s=tick_s)
     if kind == "square_default":
-        return ex.square(cycles=d.square_cycles, kp_pwm_per_count=None)
+        return ex.square(cycles=d.square_cycles, kp_pwm_per_count=None, tick_s=tick_s)
     if kind == "square_kp20":
-        return ex.square(cycles=d.square_cycles)
+        return ex.square(cycles=d.square_cycles, tick_s=tick_s)
     if kind == "repeat":
-        return ex.repeat(n=d.repeat_n)
-    raise UsageError(f"unknown experiment {kind!r} (choose from {', '.join(KINDS)})")
+        return ex.repeat(n=d.repeat_n, tick_s=tick_s)
+    if kind == "step":
+        return ex.step(tick_s=tick_s)
+    raise UsageError(f"unknown experiment {kind!r} (choose from {', '.join(KINDS)}, step)")
 
 
 def setup_of(plant: fam.FamilyPlant) -> SimSetup:
@@ -100,13 +103,33 @@ class Task:
     kind: str
     durations: Durations
     joint: str = JOINT
+    tick_period_us: int | None = None  # None: the firmware's default, no bus figures
 
 
 def run_task(task: Task) -> dict[str, Any]:
-    """One experiment on one plant under one configuration; a compact summary."""
-    exp = experiment(task.kind, task.durations)
-    trace, bench = runner.run_experiment(setup_of(task.plant), exp, task.joint,
-                                         dict(task.changes))  # fmt: skip
+    """One experiment on one plant under one configuration; a compact summary (with the
+    board's bus load and overruns when the task sets the tick)."""
+    if task.tick_period_us is None:
+        return _summary(task, setup_of(task.plant), None)
+    setup = replace(setup_of(task.plant), tick_period_us=task.tick_period_us)
+    stats: dict[str, int] = {}
+    out = _summary(task, setup, stats)
+    ticks = max(1, stats["ticks"])
+    out["bus_load_pct"] = 100.0 * stats["sum_bus_us"] / (ticks * task.tick_period_us)
+    out["max_bus_us"] = stats["max_bus_us"]
+    out["overruns"] = stats["overruns"]
+    return out
+
+
+def _summary(task: Task, setup: SimSetup, stats: dict[str, int] | None) -> dict[str, Any]:
+    tick_s = (task.tick_period_us or round(ex.TICK_S * 1e6)) * 1e-6
+    exp = experiment(task.kind, task.durations, tick_s)
+    trace, bench = runner.run_experiment(setup, exp, task.joint, dict(task.changes), stats)
+    if task.kind == "step":
+        shaft = ex.plateau_metrics(trace, exp.offsets, TOLERANCE_COUNTS)["shaft"][-1]
+        return {"settling_time_s": bench["settling_time_s"],
+                "overshoot_counts": bench["overshoot_counts"],
+                "shaft_steady_counts": shaft["steady_error_counts"]}  # fmt: skip
     if task.kind == "repeat":
         shaft = bench["shaft"]
         return {"firmware_three_sigma_counts": bench["three_sigma_counts"],
@@ -467,11 +490,21 @@ def run_args(a: argparse.Namespace, command: str = "") -> int:
             family = f"drawn: n {a.n}, seed {a.seed}, {a.method}"
     except fam.FamilyError as exc:
         raise UsageError(str(exc)) from None
+    durations = Durations(a.stair_dwell, a.square_cycles, a.repeat_n)
+    if a.rates:
+        from . import rate_sweep
+
+        rates = rate_sweep.parse_rates(a.rates)
+        data = rate_sweep.build(a.out, plants, rates, durations, jobs=a.jobs, family=family,
+                                command=command or " ".join(sys.argv), joint=a.joint,
+                                progress=runner.Progress(not a.quiet))  # fmt: skip
+        print(rate_sweep.markdown(data))
+        return 0
     kinds = tuple(k for k in a.experiments.split(",") if k)
     for k in kinds:
         experiment(k, Durations())  # an unknown name fails before anything runs
     data = build(a.out, plants, load_configs(a.configs, a.config_file), kinds=kinds,
-                 durations=Durations(a.stair_dwell, a.square_cycles, a.repeat_n),
+                 durations=durations,
                  jobs=a.jobs, family=family, command=command or " ".join(sys.argv),
                  target_fraction=a.target_fraction, joint=a.joint,
                  progress=runner.Progress(not a.quiet))  # fmt: skip

@@ -120,6 +120,9 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--square-cycles", type=REPEATS, default=3, help="square cycles (3)")
     p.add_argument("--repeat-n", type=REPEATS, default=15, help="repeat approaches (15)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--rates", metavar="HZ,HZ", help="instead of the claims: stair, square, step "
+                   "and repeat at each joint loop rate, with bus load and overruns, e.g. "
+                   "66.7,100,200,400 (rates.md)")  # fmt: skip
 
 
 def make_experiment(name: str, a: argparse.Namespace):
@@ -198,7 +201,9 @@ def register(commands: Commands) -> None:
         _experiment_options(p, name)
         p.add_argument("--configs", help=f"comma-separated ({','.join(CONFIGS)})")
     sweep = sub.add_parser("sweep", help="the claims over a family of simulated plants",
-                           epilog="example: aha bench sweep --out runs/sweep --n 48 --seed 1")
+                           epilog="examples:\n  aha bench sweep --out runs/sweep --n 48 --seed 1\n"
+                           "  aha bench sweep --rates 66.7,100,200,400 --out runs/rates --n 8",
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     sweep_options(sweep)
     rep = sub.add_parser("report", help="the simulated report: compare stair/square, repeat")
     rep.add_argument("--out", required=True, metavar="DIR")
