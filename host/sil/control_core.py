@@ -118,6 +118,7 @@ class StictionLevelConfig(Structure):
         ("still_s", c_float),
         ("error_counts", c_float),
         ("motion_counts", c_float),
+        ("mean_s", c_float),
     ]
 
 

@@ -49,8 +49,13 @@ TEST_CASE("the dither keeps its period in seconds at 15 ms and 5 ms ticks") {
   CHECK(dither_period_s(c, 5000) == doctest::Approx(dither_period_s(c, 15000)));
   CHECK(dither_period_s(c, 2500) == doctest::Approx(0.060f));
   // Rounded to whole ticks within the dither's bounds.
-  c.dither_period = 2;
+  // An even count of ticks: both signs equally long.
+  c.dither_period = 2;  // 30 ms
   control::JointConfig k;
+  REQUIRE(app::to_control(c, 10000, k).ok());
+  CHECK(k.dither_period == 4);
+  REQUIRE(app::to_control(c, 5000, k).ok());
+  CHECK(k.dither_period == 6);
   REQUIRE(app::to_control(c, 100000, k).ok());
   CHECK(k.dither_period == control::Dither::kMinPeriod);
 }

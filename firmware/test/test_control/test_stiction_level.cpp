@@ -173,3 +173,12 @@ TEST_CASE("stall watch: untrusted inputs") {
   c.effort_pwm = 2000.0f;
   CHECK(w.configure(c) == Status::OutOfRange);
 }
+
+TEST_CASE("the confirming mean spans the same time at any tick period") {
+  const float mean_s = StictionLevel::default_config().mean_s;
+  CHECK(StictionLevel::mean_ticks(mean_s, 0.015f) == 6);
+  CHECK(StictionLevel::mean_ticks(mean_s, 0.005f) == 18);
+  CHECK(StictionLevel::mean_ticks(mean_s, 0.0025f) == 36);
+  CHECK(StictionLevel::mean_ticks(mean_s, 0.001f) == StictionLevel::kMaxMeanTicks);
+  CHECK(StictionLevel::mean_ticks(mean_s, 1.0f) == 1);
+}

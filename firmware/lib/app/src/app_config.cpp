@@ -158,8 +158,10 @@ uint32_t ticks_for(uint32_t interval_us, uint32_t tick_period_us, uint32_t lo, u
 }
 
 uint32_t dither_ticks(const proto::JointConfig& c, uint32_t tick_period_us) {
+  // An even count of ticks: an odd one holds one sign a tick longer (a bias, not a dither).
   const uint32_t us = static_cast<uint32_t>(c.dither_period) * kReferenceTickUs;
-  return ticks_for(us, tick_period_us, control::Dither::kMinPeriod, control::Dither::kMaxPeriod);
+  const uint32_t half = control::Dither::kMaxPeriod / 2u;
+  return 2u * ticks_for(us, 2u * tick_period_us, 1u, half);
 }
 
 Verdict to_control(const proto::JointConfig& c, uint32_t tick_period_us,

@@ -91,7 +91,8 @@ uint32_t ticks_for(uint32_t interval_us, uint32_t tick_period_us, uint32_t lo, u
 
 // The dither period in this board's ticks. JOINT_CONFIG's dither_period counts ticks of
 // the 15 ms reference tick (the wire stays as it was, and at 15 ms nothing changes), so a
-// tick rate change keeps the dither's period in seconds.
+// tick rate change keeps the dither's period in seconds (to the nearest even tick count,
+// so the dither stays symmetric: 30 ms is 2 ticks at 15 ms, 4 at 10 ms, 6 at 5 ms).
 uint32_t dither_ticks(const proto::JointConfig& c, uint32_t tick_period_us);
 constexpr uint32_t kReferenceTickUs = 15000;
 

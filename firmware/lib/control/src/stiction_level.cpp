@@ -9,7 +9,15 @@ StictionLevelConfig StictionLevel::default_config() {
   // within a 2 s stair step and moves at most 4.5 PWM in a 15 ms tick. Motion is a change
   // of 1.25 counts: the mean of a joint's encoders moves in quarter or half counts, and a
   // smaller threshold takes encoder noise for motion (tuned on a simulated plant family).
-  return StictionLevelConfig{20.0f, 400.0f, 300.0f, 300.0f, 0.045f, 1.0f, 1.25f};
+  return StictionLevelConfig{20.0f, 400.0f, 300.0f, 300.0f, 0.045f, 1.0f, 1.25f, kDefaultMeanS};
+}
+
+uint8_t StictionLevel::mean_ticks(float mean_s, float period_s) {
+  if (!(period_s > 0.0f) || !is_finite(mean_s)) return 1;
+  const float n = mean_s / period_s + 0.5f;
+  if (n < 1.0f) return 1;
+  if (n > static_cast<float>(kMaxMeanTicks)) return kMaxMeanTicks;
+  return static_cast<uint8_t>(n);
 }
 
 Status StictionLevel::validate(const StictionLevelConfig& c) {
@@ -24,6 +32,7 @@ Status StictionLevel::validate(const StictionLevelConfig& c) {
   if (st == Status::Ok) st = check_nonneg(c.still_s, kMaxTime);
   if (st == Status::Ok) st = check_nonneg(c.error_counts, kMaxCounts);
   if (st == Status::Ok) st = check_positive(c.motion_counts, 0.0f, kMaxCounts);
+  if (st == Status::Ok) st = check_positive(c.mean_s, 0.0f, kMaxTime);
   return st;
 }
 
@@ -34,6 +43,7 @@ StictionLevel::StictionLevel()
       still_s_(0.0f),
       last_dir_(0),
       q_window_{},
+      q_n_(1),
       q_next_(0),
       q_mean_(0.0f) {}
 
@@ -55,12 +65,17 @@ void StictionLevel::start(float u_start, float q_counts) {
   q_mean_ = q_ref_;
 }
 
-float StictionLevel::push(float q_counts) {
+float StictionLevel::push(float q_counts, uint8_t n) {
+  if (n != q_n_) {
+    for (uint8_t i = 0; i < n; ++i) q_window_[i] = q_mean_;
+    q_n_ = n;
+    q_next_ = 0;
+  }
   q_window_[q_next_] = q_counts;
-  q_next_ = static_cast<uint8_t>((q_next_ + 1u) % kMeanTicks);
+  q_next_ = static_cast<uint8_t>((q_next_ + 1u) % q_n_);
   float sum = 0.0f;  // summed afresh each tick: a running sum would collect rounding
-  for (float q : q_window_) sum += q;
-  return sum / static_cast<float>(kMeanTicks);
+  for (uint8_t i = 0; i < q_n_; ++i) sum += q_window_[i];
+  return sum / static_cast<float>(q_n_);
 }
 
 float StictionLevel::update(float error_counts, float q_counts, float period_s) {
@@ -68,7 +83,7 @@ float StictionLevel::update(float error_counts, float q_counts, float period_s) 
       period_s <= 0.0f) {
     return level_;
   }
-  q_mean_ = push(q_counts);
+  q_mean_ = push(q_counts, mean_ticks(cfg_.mean_s, period_s));
   const float moved = q_counts - q_ref_;
   const float moved_mean = q_mean_ - q_ref_;
   const bool motion = fabsf(moved) >= cfg_.motion_counts && moved * moved_mean > 0.0f &&

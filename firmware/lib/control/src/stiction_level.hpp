@@ -38,6 +38,7 @@ struct StictionLevelConfig {
   float still_s;        // s without motion before a joint counts as stuck
   float error_counts;   // |target - q| at or above which a still joint is off target
   float motion_counts;  // a change of q of at least this much is motion
+  float mean_s;         // s of positions in the mean that confirms a decision
 };
 
 class StictionLevel {
@@ -45,9 +46,13 @@ class StictionLevel {
   static constexpr float kMaxRate = 1.0e5f;    // PWM/s
   static constexpr float kMaxTime = 10.0f;     // s
   static constexpr float kMaxCounts = 100.0f;  // counts
-  // Positions in the mean that confirms a decision (90 ms at 15 ms). 4 to 8 held the
-  // square on the same share of a simulated family (within 2 %); 6 is in the middle.
-  static constexpr uint8_t kMeanTicks = 6;
+  // The mean that confirms a decision spans mean_s: 90 ms, 6 positions at 15 ms ticks (4
+  // to 8 held the square on the same share of a simulated family, within 2 %; 6 is in
+  // the middle), 18 at 5 ms; at most kMaxMeanTicks.
+  static constexpr float kDefaultMeanS = 0.09f;
+  static constexpr uint8_t kMaxMeanTicks = 64;
+  // Positions in the mean at this tick period.
+  static uint8_t mean_ticks(float mean_s, float period_s);
 
   static StictionLevelConfig default_config();
   // floor <= ceiling, every field finite and >= 0, motion_counts > 0.
@@ -65,20 +70,21 @@ class StictionLevel {
 
   float level() const { return level_; }
   bool stuck() const { return still_s_ >= cfg_.still_s; }
-  // Mean of the last kMeanTicks positions, counts (the start position fills the window).
+  // Mean of the positions of the last mean_s, counts (the start position fills the window).
   float mean_q() const { return q_mean_; }
 
  private:
-  // Adds q to the window; returns the window's mean.
-  float push(float q_counts);
+  // Adds q to a window of n positions (a new n refills it with the mean); returns the mean.
+  float push(float q_counts, uint8_t n);
 
   StictionLevelConfig cfg_;
   float level_;
   float q_ref_;      // where the joint last stood still (the mean then)
   float still_s_;    // time since the last motion
   int8_t last_dir_;  // direction of the last motion (-1, 0, +1)
-  float q_window_[kMeanTicks];  // the last positions, counts (a ring)
-  uint8_t q_next_;              // the slot of the next position
+  float q_window_[kMaxMeanTicks];  // the last positions, counts (a ring of q_n_)
+  uint8_t q_n_;                    // positions in the window
+  uint8_t q_next_;                 // the slot of the next position
   float q_mean_;                // counts
 };
 
