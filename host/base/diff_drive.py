@@ -8,11 +8,17 @@ robot forward; a motor's mounting sign is applied by the caller (`Base`). Body t
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 
-# The upstream host code's geometry: wheel centres 0.44 m apart, wheels 0.139 m across.
-AHA_WHEELBASE_M = 0.44
-AHA_WHEEL_DIAMETER_M = 0.139
+# The robot description owns the base geometry (its [base] table, with the source); it is
+# read here with tomllib alone, so that the base does not load the kinematics (numpy).
+ROBOT_DESCRIPTION = Path(__file__).resolve().parent.parent / "kinematics" / "astra.toml"
+with ROBOT_DESCRIPTION.open("rb") as _file:
+    _BASE = tomllib.load(_file)["base"]
+AHA_WHEELBASE_M = float(_BASE["wheelbase"])  # m between the wheels' contact points
+AHA_WHEEL_DIAMETER_M = float(_BASE["wheel_diameter"])  # m
 
 
 @dataclass(frozen=True)
