@@ -13,6 +13,7 @@ import math
 import threading
 import time
 
+import numpy as np
 import pytest
 from aharobot import cli
 from aharobot.board import Board
@@ -156,8 +157,10 @@ def test_cli_jog_moves_the_simulated_joint_by_the_asked_amount(capsys, port, dev
         code, _, err = aha(capsys, "jog", "elbow", delta, "--tolerance", "1c", "--port", port)
         assert code == EXIT_OK, err
         moved = measured(port, "elbow") - before
-        # Settled within 1 count of the target; q and the target are float32 radians.
-        assert abs(moved - expected) <= RAD_PER_COUNT * (1 + 1e-6), (delta, moved, err)
+        # Settled within 1 count of the target; q is float32 radians, so a difference of
+        # two readings carries up to one float32 spacing of rounding.
+        rounding = float(np.spacing(np.float32(max(abs(before), abs(before + moved)))))
+        assert abs(moved - expected) <= RAD_PER_COUNT + rounding, (delta, moved, err)
         plant_moved = device.joint_angle("elbow") - plant_before  # encoders quantise by floor
         assert abs(plant_moved - expected) <= 2 * RAD_PER_COUNT, (delta, plant_moved)
 
