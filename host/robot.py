@@ -56,6 +56,11 @@ STREAM_LIMIT_FRACTION = 0.5
 # Wider than the boards' 3-count band: a lone wrist servo stops up to ~8 counts short on
 # its static friction (no dither on single-servo joints), ~1 mm at the tool.
 ARRIVAL_TOLERANCE = {REVOLUTE: math.radians(1.0), PRISMATIC: 0.001}
+# reach() ends with the tool within REACH_TOLERANCE_M of the target (at the true shafts,
+# simulated). It aims at REACH_GOAL_M at the readings: each joint's reading may be up to a
+# count off its shaft (quantisation), which is up to ~0.3 mm at the tool per wrist joint.
+REACH_TOLERANCE_M = 0.002
+REACH_GOAL_M = 0.001
 BASE_SETTLE_S = 3.0  # a controlled stop of the base may take this long
 BASE_STILL_M_S = 0.002  # the base counts as still below these speeds
 BASE_STILL_RAD_S = 0.005
@@ -197,6 +202,8 @@ class ReachResult:
     stream: JointStream
     q: Any  # the arm's measured joints at the end (lift first)
     tool: Any  # their forward kinematics
+    corrections: int = 0  # commands of the lone wrist servos after the line (reach_finish)
+    finish: str = ""  # why those ended (reach_finish.FinishResult.stop); "" without wait
 
     @property
     def position_error_m(self) -> float:
@@ -297,13 +304,16 @@ class Robot:
             raise
 
     @classmethod
-    def simulated(cls, seed: int = 0, *, speed: float = 0.0, base: bool = True) -> Robot:
+    def simulated(
+        cls, seed: int = 0, *, speed: float = 0.0, base: bool = True, params: Any = None
+    ) -> Robot:
         """The whole robot simulated in this process (`aharobot.sil.robot_sim.SimRobot`):
         four SIL boards and the base on one clock, lifts homed. `speed`: simulated
-        seconds per wall second (0: as fast as it runs)."""
+        seconds per wall second (0: as fast as it runs); `params`: the servos' plant
+        (sim.params.Sts3215Params, e.g. `FamilyPlant.params()`; default STS3215 if None)."""
         from .sil.robot_sim import SimRobot
 
-        sim = SimRobot(seed, speed=speed, base=base, start=False)
+        sim = SimRobot(seed, speed=speed, base=base, start=False, params=params)
         try:
             sim.wait_homed()
             sim.start()
@@ -559,10 +569,40 @@ class Robot:
         stream = arm.linear_move(q0, target, limits)
         last = stream.by_board(len(stream.t) - 1)
         self._stream([stream.by_board(k) for k in range(len(stream.t))], list(stream.t))
-        if wait:
-            self._settle(last, timeout, ARRIVAL_TOLERANCE)
+        if not wait:
+            q = self.arm_joints(side)
+            return ReachResult(side, target, stream, q, arm.fk(q))
+        self._settle(last, timeout, ARRIVAL_TOLERANCE)
+        q, corrections, stop = self._finish_reach(side, target, last)
+        return ReachResult(side, target, stream, q, arm.fk(q), corrections, stop)
+
+    def _finish_reach(self, side: str, target: Any,
+                      goals: Mapping[str, Mapping[str, float]]) -> tuple[Any, int, str]:
+        """The lone wrist servos at rest on their targets (`reach_finish.finish`) until the
+        tool, at the readings, is within REACH_GOAL_M of the target; the arm's joints at
+        the end, the number of corrections and why they ended."""
+        import numpy as np
+
+        from .reach_finish import finish, lone_joints
+
+        arm = self.arm(side)
         q = self.arm_joints(side)
-        return ReachResult(side, target, stream, q, arm.fk(q))
+        boards = {d.board for d in arm.drives
+                  if d.board in goals and lone_joints(self[d.board], list(goals[d.board]))}
+        corrections, stops = 0, []
+        for name in sorted(boards):  # one arm board; each board's joints from its readings
+            index = [i for i, d in enumerate(arm.drives) if d.board == name]
+
+            def tool_error(readings: Mapping[str, float], index: list[int] = index) -> float:
+                q[index] = [readings[arm.drives[i].joint] for i in index]
+                return float(np.linalg.norm(arm.fk(q)[:3, 3] - target[:3, 3]))
+
+            result = finish(self[name], goals[name], tool_error, REACH_GOAL_M)
+            if result.readings:
+                tool_error(result.readings)
+            corrections += result.corrections
+            stops.append(result.stop)
+        return q, corrections, ", ".join(stops)
 
     def _check_can_move(self, board: str, joint: str, state: JointState) -> None:
         name = self.robot_name(board, joint)

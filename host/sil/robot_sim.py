@@ -60,14 +60,21 @@ class SimRobot:
         base: bool = True,
         start: bool = True,
         rail_start_mm: float = RAIL_START_MM,
+        params: Any = None,
     ) -> None:
+        """`seed` draws each servo's own friction and gap around `params` (a
+        sim.params.Sts3215Params: a plant of sim/family.py, say; the default STS3215 when
+        None) for the arm and head boards."""
+        from aharobot.sim.board import SimulatedBoard
         from aharobot.sim.rail import SimRail
 
         self.speed = speed
         self.boards: dict[str, SilBoard] = {
-            "left_arm": SilBoard.arm("left", seed),
-            "right_arm": SilBoard.arm("right", seed + 1),
-            "head": SilBoard.head(seed + 2, name="head"),
+            "left_arm": SilBoard(SimulatedBoard.arm("left", seed, params=params), name="left_arm"),
+            "right_arm": SilBoard(SimulatedBoard.arm("right", seed + 1, params=params),
+                                  name="right_arm"),
+            "head": SilBoard(SimulatedBoard.head(seed + 2, params=params), role="head",
+                             name="head"),
             "lift": SilBoard.lift([SimRail(start_mm=rail_start_mm) for _ in LIFT_AXIS_NAMES]),
         }
         self.transports = {
