@@ -33,8 +33,11 @@ STILL_WINDOW_S = 0.6  # readings over this long: still when its halves' means ag
 STILL_DRIFT_COUNTS = 0.5  # ... within this (noise-robust: each half is a mean of 20 ticks)
 STILL_RANGE_COUNTS = 3.0  # ... and no reading strays farther (a swing across the gear gap)
 STILL_TIMEOUT_S = 5.0  # of board time: not still by then, no correction
-MAX_CORRECTIONS = 10
-PATIENCE = 4  # corrections without a better tool error: stop
+MAX_CORRECTIONS = 12
+PATIENCE = 6  # corrections without a better tool error: stop
+# Each correction adds this part of the error: the command creeps out to just beyond the
+# breakaway band, so the gear breaks away gently and the link coasts less far past it.
+STEP_GAIN = 0.5
 MIN_ERROR_COUNTS = 1.0  # a joint closer than this is left alone (the encoder's count)
 CORRECTION_EFFORT_FRACTION = 0.8  # of stall_pwm (u_max when the stall watch is off)
 
@@ -152,7 +155,7 @@ def _corrected(board: Board, lone: Sequence[str], goals: Mapping[str, float],
         error = goals[joint] - readings[joint]
         if abs(error) < MIN_ERROR_COUNTS * count:
             continue
-        offsets[joint] += error
+        offsets[joint] += STEP_GAIN * error
         effort = config.stall_pwm if config.stall_pwm > 0 else config.u_max
         reach = CORRECTION_EFFORT_FRACTION * effort / float(config.kp)  # rad from the reading
         command = min(max(goals[joint] + offsets[joint], readings[joint] - reach),

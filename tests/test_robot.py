@@ -1,9 +1,10 @@
 """The robot API end to end on the simulated robot (four SIL boards and the base on one
 clock, in this process): the joint namespace, moves across boards arriving together,
 reach measured by forward kinematics of the plant's true shafts, the base's 1 m and 90 deg,
-one e-stop stopping everything, park.
+one e-stop stopping everything, park; reach over several plants, each its own robot.
 
-One simulated robot serves the module; the e-stop test runs last."""
+One simulated robot serves the module's first tests; the e-stop test runs last of them
+(the tests on a robot of their own follow: meanwhile the first robot's clock runs on)."""
 
 from __future__ import annotations
 
@@ -17,16 +18,18 @@ from aharobot.base import BaseFault
 from aharobot.base.cansimple import AxisState
 from aharobot.errors import BoardFaultError, UnknownJointError
 from aharobot.kinematics import Unreachable, pose
-from aharobot.robot import ARRIVAL_TOLERANCE, PARK_POSE, Robot
+from aharobot.reach_finish import wait_still
+from aharobot.robot import ARRIVAL_TOLERANCE, PARK_POSE, REACH_TOLERANCE_M, Robot
 from aharobot.sil.robot_sim import BOARD_NAMES
+from aharobot.sim import family
 from conftest import need_sil_library
 
-# Reach at the plant's true shafts. The goal is 2 mm; it is not met every time: the lone
-# wrist-yaw servo (P only, no counter-drive) stops up to ~6 counts (0.5 deg) short of its
-# target on friction, which is up to ~2.6 mm at the tool point (measured, left arm, seed 3).
-# The test holds what is guaranteed today.
-REACH_TOLERANCE_M = 0.003
 BASE_TOLERANCE = 0.02  # 2 % of the distance and of the angle
+# Plants whose lone wrist servos come to rest: above a gear gap of ~1.1 deg (default
+# friction) the lone wrist-yaw servo under the board's P slope hunts across its gap without
+# end (+-12 counts at 1.8 deg, measured), and no correction from the host holds it.
+RESTING_GAP_DEG = (0.5, 1.05)
+HUNTING_GAP_DEG = 1.6
 
 
 @pytest.fixture(scope="module")
@@ -100,6 +103,21 @@ def test_reach_ends_within_2_mm_at_the_true_shafts(
     truth = arm.fk(true_arm_joints(robot, side))
     assert np.linalg.norm(truth[:3, 3] - target[:3, 3]) < REACH_TOLERANCE_M
     assert len(result.stream.t) > 10  # it was a stream, not a jump
+
+
+def reach_from_here(robot: Robot, side: str, rng: np.random.Generator) -> tuple[float, str]:
+    """Reach a point drawn in a +-6 cm cube around the tool (orientation kept, drawn again
+    where unreachable): its distance from the target at the true shafts, and the finish."""
+    arm = robot.arm(side)
+    while True:
+        target = arm.fk(true_arm_joints(robot, side))
+        target[:3, 3] += rng.uniform(-0.06, 0.06, 3)
+        try:
+            result = robot.reach(side, target)
+        except Unreachable:
+            continue
+        truth = arm.fk(true_arm_joints(robot, side))
+        return float(np.linalg.norm(truth[:3, 3] - target[:3, 3])), result.finish
 
 
 def test_an_unreachable_pose_moves_nothing(robot: Robot) -> None:
@@ -207,3 +225,36 @@ def test_leaving_the_block_parks_or_only_turns_the_torque_off(interrupted: bool)
             assert any(torque) == (name == "lift"), name
     finally:
         close()
+
+
+def simulated_plants() -> list[tuple[int, object]]:
+    """(seed, parameters): two more draws of the default plant's servos, and two plants of
+    a family over every range but the gear gap (friction x0.7..2, noise up to 1 count)."""
+    drawn = family.draw(2, seed=11, ranges={"backlash_deg": list(RESTING_GAP_DEG)})
+    return [(1, None), (4, None)] + [(p.seed % 1000, p.params()) for p in drawn]
+
+
+@pytest.mark.parametrize(("seed", "params"), simulated_plants())
+def test_every_reach_ends_within_2_mm_on_several_plants(seed: int, params: object) -> None:
+    need_sil_library()
+    rng = np.random.default_rng(seed)
+    with Robot.simulated(seed=seed, params=params, base=False) as robot:
+        robot.enable()
+        robot.move({"left.lift": 0.3, "right.lift": 0.3})
+        for side in ("left", "right"):
+            for _ in range(4):
+                error, finish = reach_from_here(robot, side, rng)
+                assert error < REACH_TOLERANCE_M, (side, error, finish)
+
+
+def test_a_hunting_lone_servo_is_never_taken_for_still() -> None:
+    """On a gear gap the lone wrist cannot rest in, the finish sees it moving."""
+    need_sil_library()
+    plant = family.default_plant()
+    params = plant.params().with_overrides({"backlash": {"gap_deg": HUNTING_GAP_DEG}})
+    with Robot.simulated(seed=2, params=params, base=False) as robot:
+        robot.enable()
+        robot.move({"left.wrist_yaw": 0.3}, wait=False)
+        robot.sim.sleep(1.0)
+        assert wait_still(robot["left_arm"], ["wrist_yaw"], timeout_s=3.0) is None
+        robot.estop()  # no park on a joint that does not settle
