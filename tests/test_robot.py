@@ -182,6 +182,9 @@ def test_the_reach_tracking_bench_measures_the_true_tool(capsys) -> None:
     assert reach_tracking.main(["--lines", "2", "--seed", "4"]) == 0
     out = capsys.readouterr().out
     assert "2 straight lines" in out and "final: median" in out
+    assert reach_tracking.main(["--plants", "1", "--lines", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "over 2 plants x 1 lines" in out and "wrist at rest: median" in out
 
 
 def test_the_view_draws_each_chain_to_its_tool_point(tmp_path) -> None:
