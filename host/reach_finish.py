@@ -3,24 +3,26 @@
 A lone servo (one motor, no counter-drive: the wrist joints) stops where its P slope falls
 below the gear train's breakaway friction, several counts short of its target, and its
 lightly damped link then coasts on inside the gear gap for a second or two (simulated, left
-wrist yaw after a reach: up to 8 counts short when the board reports it settled, then up
-to 5.5 counts of drift; 0.3 mm at the tool per count). So `finish` waits until those joints
-are still, and while the tool (forward kinematics of the readings) is farther than the goal
-from the target, moves each lone servo's command by its remaining error: an integral
-action of one step per rest, which ends once the command sits a friction band beyond the
-target. When the error changes sign the accumulated offset is mirrored instead (the band is
-the same both ways), so that the gear crosses its gap at once.
+wrist yaw after a reach: up to 8 counts off when the board reports it settled, then up to
+5.5 counts of drift; ~0.3 mm at the tool per count). Its reading is the shaft's (the
+encoder sits on the output shaft), within a count. So `finish` waits until those joints are
+still, and while the tool (forward kinematics of the readings) is farther than the goal
+from the target, moves each lone servo's command by half its remaining error: an integral
+action of one step per rest, which creeps the command out until the gear breaks away
+(gently, so that the link coasts little past where the gear stops).
 
 Bounded: at most `max_corrections` steps; it stops when the tool error has not improved for
 `patience` steps, when no lone joint is more than a count off, or when the joints do not
-come to rest. Never fights a joint: a command stays within the joint's limits and so close
-to the reading that the P term asks at most CORRECTION_EFFORT_FRACTION of the joint's stall
-threshold (the board's stall watch never trips on a correction).
+come to rest (a lone servo hunting across a wide gear gap: nothing to correct). Never
+fights a joint: a command stays within the joint's limits and so close to the reading that
+the P term asks at most CORRECTION_EFFORT_FRACTION of the joint's stall threshold (the
+board's stall watch never trips on a correction).
 """
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 import math
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
@@ -31,7 +33,8 @@ from .units import RAD_PER_COUNT, REVOLUTE
 
 STILL_WINDOW_S = 0.6  # readings over this long: still when its halves' means agree ...
 STILL_DRIFT_COUNTS = 0.5  # ... within this (noise-robust: each half is a mean of 20 ticks)
-STILL_RANGE_COUNTS = 3.0  # ... and no reading strays farther (a swing across the gear gap)
+STILL_SPREAD_COUNTS = 1.5  # ... and its quarters' means span at most this (a swing across
+# the gear gap; means, not single readings: encoder noise of a count would span ~4 counts)
 STILL_TIMEOUT_S = 5.0  # of board time: not still by then, no correction
 MAX_CORRECTIONS = 12
 PATIENCE = 6  # corrections without a better tool error: stop
@@ -46,7 +49,7 @@ CORRECTION_EFFORT_FRACTION = 0.8  # of stall_pwm (u_max when the stall watch is 
 class FinishResult:
     corrections: int  # commands sent
     error_m: float  # the tool's distance from the target at the readings, at the end
-    stop: str  # why it ended: "goal", "settled", "no progress", "limit", "not still"
+    stop: str  # why: "goal", "settled", "no progress", "limit", "not still", "cancelled"
     readings: dict[str, float]  # the board's joints at rest (means over the still window)
 
 
@@ -65,8 +68,8 @@ def lone_joints(board: Board, joints: Sequence[str]) -> list[str]:
 def wait_still(board: Board, watched: Sequence[str], *, window_s: float = STILL_WINDOW_S,
                timeout_s: float = STILL_TIMEOUT_S) -> dict[str, float] | None:
     """Every joint of the board, averaged over the newer half of a window in which the
-    `watched` joints' trajectories are done, their readings span at most
-    STILL_RANGE_COUNTS and their halves' means differ by at most STILL_DRIFT_COUNTS; None
+    `watched` joints' trajectories are done, the means of its quarters span at most
+    STILL_SPREAD_COUNTS and those of its halves differ by at most STILL_DRIFT_COUNTS; None
     if that does not happen within `timeout_s` of board time."""
     period = board.info.tick_period_s
     size = max(4, round(window_s / period))
@@ -85,23 +88,23 @@ def wait_still(board: Board, watched: Sequence[str], *, window_s: float = STILL_
             window.append({j: states[j].q for j in names})
             if len(window) < size:
                 continue
-            spans = {j: max(r[j] for r in window) - min(r[j] for r in window) for j in watched}
-            if any(spans[j] > STILL_RANGE_COUNTS * count[j] for j in watched):
+            quarters = _part_means(window, watched, 4)
+            if any(max(p[j] for p in quarters) - min(p[j] for p in quarters)
+                   > STILL_SPREAD_COUNTS * count[j] for j in watched):
                 continue
-            older, newer = _half_means(window, names)
+            older, newer = _part_means(window, names, 2)
             if all(abs(newer[j] - older[j]) <= STILL_DRIFT_COUNTS * count[j] for j in watched):
                 return newer
     return None
 
 
-def _half_means(window: deque[dict[str, float]], names: Sequence[str]
-                ) -> tuple[dict[str, float], dict[str, float]]:  # fmt: skip
-    half = len(window) // 2
+def _part_means(window: deque[dict[str, float]], names: Sequence[str], parts: int
+                ) -> list[dict[str, float]]:  # fmt: skip
+    """The mean reading of each joint over each of `parts` equal spans of the window."""
     rows = list(window)
-    return tuple(  # type: ignore[return-value]
-        {j: math.fsum(r[j] for r in part) / len(part) for j in names}
-        for part in (rows[:half], rows[half:])
-    )
+    edges = [round(k * len(rows) / parts) for k in range(parts + 1)]
+    return [{j: math.fsum(r[j] for r in rows[a:b]) / (b - a) for j in names}
+            for a, b in itertools.pairwise(edges)]
 
 
 def finish(
@@ -112,10 +115,12 @@ def finish(
     *,
     max_corrections: int = MAX_CORRECTIONS,
     patience: int = PATIENCE,
+    cancelled: Callable[[], bool] = lambda: False,
 ) -> FinishResult:
     """Bring the lone servos among `goals` (board joint: target, rad) to rest on their
     targets, until `tool_error(readings)` (m, from every joint of the board at rest) is at
-    most `goal_m`. The board holds the last command sent (a one-shot target)."""
+    most `goal_m`. The board holds the last command sent (a one-shot target); nothing more
+    is sent once `cancelled()` (an e-stop)."""
     lone = lone_joints(board, list(goals))
     readings = wait_still(board, lone)
     if readings is None:
@@ -130,6 +135,8 @@ def finish(
             return FinishResult(corrections, error, "limit", readings)
         if stale >= patience:
             return FinishResult(corrections, error, "no progress", readings)
+        if cancelled():
+            return FinishResult(corrections, error, "cancelled", readings)
         commands = _corrected(board, lone, goals, readings, offsets)
         if not commands:
             return FinishResult(corrections, error, "settled", readings)

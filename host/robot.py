@@ -597,8 +597,11 @@ class Robot:
                 q[index] = [readings[arm.drives[i].joint] for i in index]
                 return float(np.linalg.norm(arm.fk(q)[:3, 3] - target[:3, 3]))
 
-            result = finish(self[name], goals[name], tool_error, REACH_GOAL_M)
-            if result.readings:
+            result = finish(self[name], goals[name], tool_error, REACH_GOAL_M,
+                            cancelled=self._cancel.is_set)
+            if result.stop == "not still":  # no mean at rest: one fresh reading instead
+                q[index] = self.arm_joints(side)[index]
+            else:
                 tool_error(result.readings)
             corrections += result.corrections
             stops.append(result.stop)

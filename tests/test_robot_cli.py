@@ -3,6 +3,7 @@ pseudo-terminals, driven by the unmodified CLI in other processes."""
 
 from __future__ import annotations
 
+import re
 import signal
 import socket
 import subprocess
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 from aharobot.errors import EXIT_BOARD, EXIT_OK, EXIT_USAGE
 from aharobot.kinematics import arm_kinematics
+from aharobot.robot import REACH_TOLERANCE_M
 from aharobot.sil.robot_sim import BOARD_NAMES
 from conftest import REPO_ROOT, need_sil_library
 from test_cli_sim import AHA, aha
@@ -72,7 +74,9 @@ def test_the_cli_drives_the_served_robot(served_robot: list[str]) -> None:
     target = start + np.array([-0.05, -0.05, 0.03])
     reach = aha("reach", "left", *(f"{v:.3f}" for v in target), "--wait", *ports, timeout=60)
     assert reach.returncode == EXIT_OK, reach.stderr
-    assert "mm from the target" in reach.stdout
+    printed = re.search(r"\(([\d.]+) mm from the target\)", reach.stdout)
+    assert printed is not None, reach.stdout
+    assert float(printed.group(1)) < REACH_TOLERANCE_M * 1000  # at the readings, settled
     far = aha("reach", "left", "2", "0.3", "0.4", *ports)
     assert far.returncode == EXIT_USAGE
     assert far.stderr.count("\n") == 1 and "beyond the arm's reach" in far.stderr
