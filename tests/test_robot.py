@@ -261,3 +261,26 @@ def test_a_hunting_lone_servo_is_never_taken_for_still() -> None:
         robot.sim.sleep(1.0)
         assert wait_still(robot["left_arm"], ["wrist_yaw"], timeout_s=3.0) is None
         robot.estop()  # no park on a joint that does not settle
+
+
+def test_a_correction_stays_within_the_effort_bound_and_the_limits() -> None:
+    """The P term of a corrected command never asks more than the effort fraction of the
+    stall threshold, a joint within a count is left alone, and the limits hold."""
+    from types import SimpleNamespace
+
+    from aharobot.reach_finish import CORRECTION_EFFORT_FRACTION, _corrected
+    from aharobot.units import RAD_PER_COUNT
+
+    config = SimpleNamespace(ratio=1.0, kp=10.0 / RAD_PER_COUNT, stall_pwm=300, u_max=800,
+                             q_min=-1.0, q_max=0.5)
+    board = SimpleNamespace(joint_config=lambda _name: config)
+    bound = CORRECTION_EFFORT_FRACTION * config.stall_pwm / config.kp
+    goals = {"far": 0.2, "near": 0.2, "edge": 0.5}
+    readings = {"far": 0.2 - 100 * RAD_PER_COUNT, "near": 0.2 - 0.5 * RAD_PER_COUNT,
+                "edge": 0.5 - 20 * RAD_PER_COUNT}
+    offsets = dict.fromkeys(goals, 0.0)
+    for _ in range(5):  # the offsets grow step by step, the commands stay bounded
+        commands = _corrected(board, list(goals), goals, readings, offsets)
+        assert "near" not in commands
+        assert abs(commands["far"] - readings["far"]) <= bound + 1e-12
+        assert commands["edge"] <= config.q_max
