@@ -57,8 +57,9 @@ STREAM_LIMIT_FRACTION = 0.5
 # its static friction (no dither on single-servo joints), ~1 mm at the tool.
 ARRIVAL_TOLERANCE = {REVOLUTE: math.radians(1.0), PRISMATIC: 0.001}
 # reach() ends with the tool within REACH_TOLERANCE_M of the target (at the true shafts,
-# simulated). It aims at REACH_GOAL_M at the readings: each joint's reading may be up to a
-# count off its shaft (quantisation), which is up to ~0.3 mm at the tool per wrist joint.
+# simulated, on plants whose lone wrist servos come to rest: reach_finish.py). It aims at
+# REACH_GOAL_M at the readings, which may be about a count off the shafts (quantisation,
+# and a link still creeping in its gear gap), ~0.3 mm at the tool per wrist count.
 REACH_TOLERANCE_M = 0.002
 REACH_GOAL_M = 0.001
 BASE_SETTLE_S = 3.0  # a controlled stop of the base may take this long
