@@ -564,6 +564,32 @@ class Robot:
         q = self.arm_joints(side)
         return ReachResult(side, target, stream, q, arm.fk(q))
 
+    def stream(self, targets: Mapping[str, float], *, one_shot: bool = False) -> None:
+        """Position targets (rad, m; robot or board joint names) sent at once without
+        waiting, one JOINT_TARGETS per board, as part of a stream (a teleoperation loop at
+        30 Hz): each board's command watchdog holds its joints when the stream pauses for
+        its timeout. `one_shot`: as one-shot targets instead, which end the stream (the
+        boards run them to their end and hold, unwatched). Every target's limits are
+        checked before anything is sent (LimitError); an e-stopped robot refuses
+        (BoardFaultError); an ERROR a board sent for an earlier frame is raised here."""
+        self._check_not_stopped()
+        by_board = self._by_board(targets)
+        for name, joints in by_board.items():
+            for joint, q in joints.items():
+                self[name].check_target(joint, q)
+        self._send(by_board, one_shot=one_shot)
+
+    def _send(self, by_board: Mapping[str, Mapping[str, float]], *, one_shot: bool) -> None:
+        for name, joints in by_board.items():
+            if one_shot:
+                self[name].set_targets(joints, confirm=False)
+            else:
+                self[name].stream_targets(joints)
+
+    def _check_not_stopped(self) -> None:
+        if self._cancel.is_set():
+            raise BoardFaultError("the robot is e-stopped; clear it and enable it first")
+
     def _check_can_move(self, board: str, joint: str, state: JointState) -> None:
         name = self.robot_name(board, joint)
         if state.fault & ~NON_BLOCKING_FAULTS:
@@ -577,17 +603,12 @@ class Robot:
     def _stream(self, samples: list[dict[str, dict[str, float]]], times: list[float]) -> None:
         """Samples as target streams at their times, then the last as one-shot targets
         (which end the streams: the boards hold there, their watchdogs quiet)."""
-        if self._cancel.is_set():
-            raise BoardFaultError("the robot is e-stopped; clear it and enable it first")
-
+        self._check_not_stopped()
         last = len(samples) - 1
 
         def send(k: int) -> None:
-            for name, joints in samples[k].items():
-                if k < last:
-                    self[name].stream_targets(joints)
-                else:  # at its time, not when this thread next runs: the watchdog waits
-                    self[name].set_targets(joints, confirm=False)
+            # the last at its time, not when this thread next runs: the watchdog waits
+            self._send(samples[k], one_shot=k == last)
 
         self.timeline.play(times, send, self._cancel.is_set)
         if self._cancel.is_set():
