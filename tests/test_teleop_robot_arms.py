@@ -2,9 +2,10 @@
 a synthetic handle circle mapped onto the right arm moves the simulated tool (forward
 kinematics of the plant's true shafts) along the mapped targets; releasing the dead-man
 holds the arm where it was last sent without tripping the boards' watchdog; the e-stop
-stops every board and nothing more is sent.
+stops every board and nothing more is sent; `aha teleop replay --sim` runs it all.
 
-One simulated robot serves the module; the e-stop test runs last."""
+One simulated robot serves the tests of RobotArms (the e-stop test last of them); the CLI
+runs its own."""
 
 from __future__ import annotations
 
@@ -12,13 +13,13 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-from aharobot.errors import BoardFaultError, LimitError
+from aharobot.errors import EXIT_OK, BoardFaultError, LimitError
 from aharobot.robot import Robot
 from aharobot.teleop.mapping import ArmMapping, Status
-from aharobot.teleop.robot_arms import RobotArms
-from aharobot.teleop.standin import start_pose
+from aharobot.teleop.robot_arms import RobotArms, working_pose
 from aharobot.teleop.trajectory import synthetic
 from conftest import need_sil_library
+from test_cli_fakeboard import aha
 
 SIDE = "right"
 RATE_HZ = 30.0
@@ -36,9 +37,7 @@ def robot() -> Iterator[Robot]:
     need_sil_library()
     with Robot.simulated(seed=2, base=False) as simulated:  # the arms only
         simulated.enable()
-        arm = simulated.arm(SIDE)
-        q0 = arm.ik(start_pose(SIDE))
-        simulated.move({f"{SIDE}.{n}": float(v) for n, v in zip(arm.names, q0, strict=True)})
+        simulated.move(working_pose(simulated))
         # From here on at most SIM_SPEED x real time: as fast as it runs, the simulation
         # could pass the boards' 300 ms watchdog while this thread computes one frame.
         simulated.sim.stop()
@@ -148,3 +147,14 @@ def test_the_estop_stops_every_board_and_nothing_more_is_sent(
     with pytest.raises(BoardFaultError, match="e-stopped"):
         arms.stream_joint_targets(SIDE, arms.joint_positions(SIDE))
     arms.hold(SIDE)  # a hold after the e-stop sends nothing (and does not raise)
+
+
+def test_replay_runs_on_the_simulated_robot_from_the_cli(capsys, tmp_path) -> None:
+    need_sil_library()
+    path = tmp_path / "c.csv"
+    assert aha(capsys, "teleop", "synth", "--seconds", "1", "--out", str(path))[0] == EXIT_OK
+    code, text, err = aha(capsys, "teleop", "replay", str(path), "--sim", "--sim-speed", "5",
+                          "--every", "10")  # fmt: skip
+    assert code == EXIT_OK, err
+    assert "right: 29 tracking, 1 engaged" in text and "left: 29 tracking, 1 engaged" in text
+    assert "58 joint targets sent" in text and "working pose" in err

@@ -25,12 +25,13 @@ LINE_SPEED = Number(0.0, 0.5)  # m/s of the tool point
 SIM_SPEED = at_least_zero(100.0)
 
 
-def add_robot_options(parser: argparse.ArgumentParser) -> None:
+def add_robot_options(parser: argparse.ArgumentParser, sim_speed: float = 0.0) -> None:
     group = parser.add_argument_group("the robot")
     group.add_argument("--sim", action="store_true",
                        help="the simulated robot, in this process (no hardware)")
-    group.add_argument("--sim-speed", type=SIM_SPEED, default=0.0, metavar="X",
-                       help="with --sim: times real time (default 0: as fast as possible)")
+    fastest = ": as fast as possible" if sim_speed == 0 else ""
+    group.add_argument("--sim-speed", type=SIM_SPEED, default=sim_speed, metavar="X",
+                       help=f"with --sim: times real time (default {sim_speed:g}{fastest})")
     group.add_argument("--ports", nargs="+", metavar="PORT",
                        help="the boards' ports (default: probe the serial ports, AHA_PORTS, "
                             "AHA_PORT)")

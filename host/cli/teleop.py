@@ -1,6 +1,8 @@
 """`aha teleop ...`: the teleoperation handle: printable tags, camera intrinsics, tracking
 of image files, the simulated accuracy bench, and the mapping of handle motion to the arms
-(replayed from a trajectory file, or live from a webcam) on the kinematic stand-in robot.
+(replayed from a trajectory file, or live from a webcam) on the kinematic stand-in robot, or
+on the robot itself through the robot API (--sim: simulated in this process; --boards or
+--ports: the real boards).
 
     aha teleop layout --handle handle26 --out handle26.svg
     aha teleop camera --width 1920 --height 1080 --hfov 70 --out camera.toml
@@ -9,6 +11,7 @@ of image files, the simulated accuracy bench, and the mapping of handle motion t
     aha teleop bench --out bench/results/teleop
     aha teleop synth --seconds 4 --out circle.csv
     aha teleop replay circle.csv --precise
+    aha teleop replay circle.csv --sim --every 10
     aha teleop live --camera 0 --intrinsics camera.toml
 """
 
@@ -16,7 +19,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from ..errors import EXIT_OK, EXIT_USAGE, UsageError
 from .common import EPILOG, Commands, progress_writer, write_text
@@ -157,16 +163,39 @@ def cmd_synth(a: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _session(a: argparse.Namespace):
+def _uses_robot_api(a: argparse.Namespace) -> bool:
+    return bool(a.sim or a.boards or a.ports)
+
+
+@contextmanager
+def _session(a: argparse.Namespace) -> Iterator[tuple[Any, Any, Any]]:
+    """(robot, session, timeline): the kinematic stand-in (no timeline: frames as fast as
+    they come), or with --sim, --boards or --ports the robot API's robot, its arms first
+    taken to the stand-in's start pose, frames paced on its timeline."""
     from ..teleop.mapping import ArmMapping
     from ..teleop.session import TeleopSession
     from ..teleop.standin import SIDES, KinematicRobot
 
-    robot = KinematicRobot()
-    mappings = {side: ArmMapping(side, robot.arms[side], robot) for side in SIDES}
-    session = TeleopSession(robot, mappings)
-    session.pedals.precise = a.precise  # the precise key toggles it from here
-    return robot, session
+    def session_of(robot: Any, arms: Any) -> TeleopSession:
+        mappings = {side: ArmMapping(side, arms[side], robot) for side in SIDES}
+        session = TeleopSession(robot, mappings)
+        session.pedals.precise = a.precise  # the precise key toggles it from here
+        return session
+
+    if not _uses_robot_api(a):
+        standin = KinematicRobot()
+        yield standin, session_of(standin, standin.arms), None
+        return
+    from ..teleop.robot_arms import RobotArms, working_pose
+    from .robot import opened_robot
+
+    with opened_robot(a) as robot:
+        write = progress_writer()
+        write("both arms to the working pose in front of the robot")
+        robot.move(working_pose(robot))
+        write("both arms at the working pose", final=True)
+        arms = RobotArms(robot)
+        yield arms, session_of(arms, arms.arms), robot.timeline
 
 
 def _step_line(step, robot) -> str:
@@ -192,20 +221,31 @@ def cmd_replay(a: argparse.Namespace) -> int:
         raise UsageError(f"cannot read {a.trajectory}: {exc.strerror}") from None
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    robot, session = _session(a)
     counts: dict[str, Counter] = {}
-    print("t (s)  mode  per arm: status [tool x y z, mm, base frame] (why)")
-    for k, step in enumerate(replay(session, frames)):
-        for side, arm in step.arms.items():
-            counts.setdefault(side, Counter())[arm.status.value] += 1
-        if k % a.every == 0 or step.stopped:
-            print(_step_line(step, robot))
-        if step.stopped:
-            break
+    sent = 0
+    with _session(a) as (robot, session, timeline):
+        print("t (s)  mode  per arm: status [tool x y z, mm, base frame] (why)")
+        start = timeline.clock() if timeline is not None else 0.0
+        for k, step in enumerate(replay(session, _paced(frames, timeline, start))):
+            for side, arm in step.arms.items():
+                counts.setdefault(side, Counter())[arm.status.value] += 1
+                sent += arm.q is not None
+            if k % a.every == 0 or step.stopped:
+                print(_step_line(step, robot))
+            if step.stopped:
+                break
     for side, counter in counts.items():
         print(f"{side}: " + ", ".join(f"{n} {status}" for status, n in counter.most_common()))
-    print(f"{len(robot.targets)} joint targets sent (every one within the joint limits)")
+    print(f"{sent} joint targets sent (every one within the joint limits)")
     return EXIT_OK
+
+
+def _paced(frames, timeline, start: float):
+    """Each frame at its time on the robot's timeline (none: at once)."""
+    for frame in frames:
+        if timeline is not None:
+            timeline.sleep(start + frame.t - timeline.clock())
+        yield frame
 
 
 KEY_NAMES = {" ": "space", "\t": "tab", "\x1b": "escape"}
@@ -213,16 +253,10 @@ KEY_NAMES = {" ": "space", "\t": "tab", "\x1b": "escape"}
 
 def cmd_live(a: argparse.Namespace) -> int:
     """Webcam frames through the tracker and the mapping, keyboard pedals (a terminal)."""
-    import select
-    import termios
-    import time
-    import tty
-
     import cv2
 
     from ..teleop.camera import load_camera
     from ..teleop.geometry import load_handle
-    from ..teleop.pedals import KeyboardPedals, KeyEvent
     from ..teleop.tracker import HandleTracker
 
     camera = load_camera(a.intrinsics)
@@ -233,7 +267,20 @@ def cmd_live(a: argparse.Namespace) -> int:
         raise UsageError(f"--camera {a.camera}: no such camera (or it is busy)")
     capture.set(cv2.CAP_PROP_FRAME_WIDTH, camera.width)
     capture.set(cv2.CAP_PROP_FRAME_HEIGHT, camera.height)
-    robot, session = _session(a)
+    with _session(a) as (robot, session, _):
+        return _live_loop(a, capture, camera, trackers, robot, session)
+
+
+def _live_loop(a, capture, camera, trackers, robot, session) -> int:
+    import select
+    import termios
+    import time
+    import tty
+
+    import cv2
+
+    from ..teleop.pedals import KeyboardPedals, KeyEvent
+
     keys = KeyboardPedals()
     print("space: dead-man (hold), w/s: lift or drive, a/d: gripper or turn, tab: mode, "
           "p: precise, esc or x: e-stop, Ctrl-C: quit", file=sys.stderr)  # fmt: skip
@@ -267,7 +314,13 @@ def cmd_live(a: argparse.Namespace) -> int:
 
 
 def _mapping_options(p: argparse.ArgumentParser) -> None:
+    from .robot import add_robot_options
+
     p.add_argument("--precise", action="store_true", help="precise mode: half the motion")
+    p.add_argument("--boards", action="store_true", help="the real robot through the robot "
+                   "API: its boards found by probing the serial ports, or on --ports (default, "
+                   "without --sim, --boards or --ports: the kinematic stand-in)")  # fmt: skip
+    add_robot_options(p, sim_speed=1.0)  # the frames come at their times: real time
 
 
 def _handle_options(p: argparse.ArgumentParser) -> None:
@@ -331,11 +384,12 @@ def register(commands: Commands) -> None:
     p.add_argument("--rate", type=Number(1.0, 1000.0), default=30.0, help="frames per s (30)")
     p.add_argument("--out", required=True, metavar="CSV", help="output file")
     p = action("replay", "map a handle trajectory (CSV) onto the arms of the kinematic "
-               "stand-in robot", cmd_replay)  # fmt: skip
+               "stand-in robot, or of the robot (--sim, --boards)", cmd_replay)  # fmt: skip
     p.add_argument("trajectory", metavar="CSV", help="t,arm,x,y,z,qw,qx,qy,qz[,pedals] rows")
     _mapping_options(p)
     p.add_argument("--every", type=count(1, 100000), default=1, help="print every Nth frame (1)")
-    p = action("live", "map a webcam's handles onto the stand-in robot, keyboard pedals",
+    p = action("live", "map a webcam's handles onto the stand-in robot (or --sim, --boards), "
+               "keyboard pedals",
                cmd_live)  # fmt: skip
     p.add_argument("--camera", type=count(0, 99), default=0, help="cv2.VideoCapture index (0)")
     p.add_argument("--intrinsics", required=True, metavar="TOML", help="camera intrinsics file")

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .standin import SIDES
+from .standin import SIDES, start_pose
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -26,6 +26,17 @@ if TYPE_CHECKING:
 GRIPPER = "gripper"
 HEAD_TILT = "head.tilt"
 RESEND_RAD = 1e-4  # a gripper or head target that changed less than this is not sent again
+
+
+def working_pose(robot: Robot) -> dict[str, float]:
+    """Joint targets of both arms at the stand-in's start pose (`standin.start_pose`): the
+    tools in front of the robot, well inside every limit, where the mapping starts."""
+    targets = {}
+    for side in SIDES:
+        arm = robot.arm(side)
+        q = arm.ik(start_pose(side))
+        targets.update({f"{side}.{n}": float(v) for n, v in zip(arm.names, q, strict=True)})
+    return targets
 
 
 class RobotArms:
