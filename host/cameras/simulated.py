@@ -262,12 +262,8 @@ class SimulatedCamera:
             from ..kinematics import load
 
             description = load()
-        self.name = name
-        self.width = width
-        self.height = height
-        self.description = description
-        self.scene = scene
-        self._positions = positions
+        self.name, self.width, self.height = name, width, height
+        self.description, self.scene, self._positions = description, scene, positions
         hfov = scene.camera_hfov_deg["head" if name == "head" else "wrist"]
         self.intrinsics = CameraIntrinsics.from_fov(width, height, hfov)
         self._renderer = Renderer(self.intrinsics, scene)
