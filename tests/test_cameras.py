@@ -135,3 +135,25 @@ def test_a_webcam_that_cannot_open_is_a_one_line_error(tmp_path) -> None:
         Webcam(missing)
     assert "\n" not in str(caught.value) and missing in str(caught.value)
     assert caught.value.exit_code == EXIT_LINK
+
+
+def test_a_webcam_over_a_video_file_gives_rgb_frames_of_the_asked_size(tmp_path) -> None:
+    import cv2
+
+    path = str(tmp_path / "red.avi")
+    writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (64, 48))
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build writes no MJPG video")
+    bgr = np.zeros((48, 64, 3), np.uint8)
+    bgr[..., 2] = 200  # red, in OpenCV's channel order
+    for _ in range(5):
+        writer.write(bgr)
+    writer.release()
+    camera = Webcam(path, name="file", width=32, height=24)
+    try:
+        frame = camera.read()
+        assert frame.shape == (24, 32, 3) and frame.dtype == np.uint8
+        r, g, b = frame[12, 16].astype(int)
+        assert r > 150 and g < 40 and b < 40  # RGB out
+    finally:
+        camera.close()

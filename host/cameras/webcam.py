@@ -1,10 +1,13 @@
 """A webcam (or a video file, or any cv2.VideoCapture source) as a FrameSource: a thread
 reads frames as they come, so read() hands over the newest one without waiting for the
-device (only the first read waits, up to FIRST_FRAME_S)."""
+device (only the first read waits, up to FIRST_FRAME_S). A video file plays at its own
+frame rate; after its last frame, read() is a CameraError."""
 
 from __future__ import annotations
 
+import os
 import threading
+import time
 
 import numpy as np
 
@@ -34,6 +37,9 @@ class Webcam:
                               "or it is busy)")  # fmt: skip
         self._capture.set(cv2.CAP_PROP_FRAME_WIDTH, width)
         self._capture.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
+        fps = self._capture.get(cv2.CAP_PROP_FPS)
+        playing_file = isinstance(device, str) and os.path.isfile(device) and fps > 0
+        self._frame_period = 1.0 / fps if playing_file else 0.0  # a device paces itself
         self._latest: np.ndarray | None = None
         self._ended = False
         self._stop = threading.Event()
@@ -44,6 +50,8 @@ class Webcam:
     def _run(self) -> None:
         cv2 = require_cv2()
         while not self._stop.is_set():
+            if self._latest is not None and self._frame_period:
+                time.sleep(self._frame_period)
             ok, bgr = self._capture.read()
             if not ok:
                 with self._fresh:
