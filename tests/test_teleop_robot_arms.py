@@ -23,7 +23,7 @@ from test_cli_fakeboard import aha
 
 SIDE = "right"
 RATE_HZ = 30.0
-SIM_SPEED = 2.0  # simulated seconds per wall second while the handles are mapped
+SIM_SPEED = 1.0  # simulated seconds per wall second while the handles are mapped
 # The tool follows the streamed targets with the boards' own trapezoids, a few frames
 # behind on the 40 mm circle: measured up to 12 mm (median 6 mm) at the true shafts.
 FOLLOW_TOLERANCE_M = 0.025
