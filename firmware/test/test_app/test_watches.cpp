@@ -98,3 +98,97 @@ TEST_CASE("watches: a joint enabled outside its limits faults position_limit at 
   CHECK(b2.joint_fault(kElbow) == 0);
   CHECK(b2.joint_torque(kElbow));
 }
+
+namespace {
+
+proto::MotorDrive elbow_drive(int pwm, uint16_t ms) {
+  proto::MotorDrive d{};
+  d.joint = kElbow;
+  for (int k = 0; k < 4; ++k) d.pwm[d.pwm_count++].pwm = static_cast<int16_t>(k % 2 == 0 ? pwm : -pwm);
+  d.duration_ms = ms;
+  return d;
+}
+
+// Ticks a renewed drive (the calibration's way: a MOTOR_DRIVE every tick) until the elbow
+// faults or `limit` ticks pass; `move` sets the fake encoders before each tick. Returns
+// the ticks run.
+template <class Move>
+int drive_until_fault(Rig& rig, int pwm, int limit, Move move) {
+  int k = 0;
+  for (; k < limit && rig.board->joint_fault(kElbow) == 0; ++k) {
+    move(k);
+    REQUIRE(fake::is_ack(rig.send(elbow_drive(pwm, 300)), proto::MsgId::kMotorDrive));
+    rig.ticks(1);
+  }
+  return k;
+}
+
+int drive_stall_ticks(Rig& rig) {
+  const float s = static_cast<float>(elbow_config(rig).stall_ms) * 1.0e-3f * app::kDriveStallFactor;
+  return static_cast<int>(s / 0.015f + 0.5f);
+}
+
+}  // namespace
+
+TEST_CASE("watches: a drive pushing without motion faults stall after its time, renewed or not") {
+  Rig rig;  // the fake servos hold still: pressing against a stop, or against each other
+  app::Board& b = rig.make();
+  rig.ticks(1);
+  REQUIRE(elbow_config(rig).stall_pwm == 300);
+  const int expected = drive_stall_ticks(rig);
+  REQUIRE(expected > 100);
+  const int ran = drive_until_fault(rig, 400, 2 * expected, [](int) {});
+  CHECK((b.joint_fault(kElbow) & jf::kStall) != 0);
+  CHECK(ran >= expected - 2);
+  CHECK(ran <= expected + 2);
+  rig.ticks(2);
+  CHECK(elbow_torque_off(rig));
+  CHECK((b.status_bits() & proto::board_status::kTorque) == 0);
+  // Latched: the next drive is refused until CLEAR_FAULT.
+  CHECK(fake::error_code(rig.send(elbow_drive(400, 300))) == proto::ErrorCode::kFaultActive);
+}
+
+TEST_CASE("watches: a drive that moves, or pushes below stall_pwm, goes on") {
+  Rig rig;
+  app::Board& b = rig.make();
+  rig.ticks(1);
+  const int stall = drive_stall_ticks(rig);
+  // Every motor's encoder moves 3 counts (and back) now and then, well within its time.
+  const auto wiggle = [&rig](int k) {
+    const int q = (k / 60) % 2 == 0 ? 0 : 3;
+    rig.bus.set_joint({8, 9, 10, 11}, q, true);
+  };
+  CHECK(drive_until_fault(rig, 800, 3 * stall, wiggle) == 3 * stall);
+  CHECK(b.joint_fault(kElbow) == 0);
+  // Below the effort bound nothing counts, however long.
+  CHECK(drive_until_fault(rig, 299, 3 * stall, [](int) {}) == 3 * stall);
+  CHECK(b.joint_fault(kElbow) == 0);
+}
+
+TEST_CASE("watches: a drive's motor is watched by its own encoder") {
+  Rig rig;
+  app::Board& b = rig.make();
+  rig.ticks(1);
+  const int stall = drive_stall_ticks(rig);
+  // Servos 8 and 10 turn, 9 and 11 stand still at the same duty: those two stall.
+  const auto half = [&rig](int k) {
+    const int q = (k / 60) % 2 == 0 ? 2048 : 2052;
+    rig.bus[8].set_position(q);
+    rig.bus[10].set_position(q);
+  };
+  const int ran = drive_until_fault(rig, 500, 2 * stall, half);
+  CHECK((b.joint_fault(kElbow) & jf::kStall) != 0);
+  CHECK(ran <= stall + 2);
+}
+
+TEST_CASE("watches: stall_pwm 0 switches the drive's watch off with the closed loop's") {
+  Rig rig;
+  app::Board& b = rig.make();
+  proto::JointConfig c = elbow_config(rig);
+  c.stall_pwm = 0;
+  REQUIRE(fake::is_ack(rig.send(c), proto::MsgId::kJointConfig));
+  rig.ticks(1);
+  const int stall = drive_stall_ticks(rig);
+  CHECK(drive_until_fault(rig, 800, 2 * stall, [](int) {}) == 2 * stall);
+  CHECK(b.joint_fault(kElbow) == 0);
+}

@@ -45,6 +45,29 @@ bool MotorDrive::end(uint8_t j) {
   return was;
 }
 
+void MotorDrive::watch_stall(uint8_t j, const control::StallConfig& closed_loop, const ServoRun* s,
+                             uint8_t n) {
+  control::StallConfig c = closed_loop;
+  const float longest = control::StallWatch::kMaxTime;
+  c.time_s = c.time_s * kDriveStallFactor < longest ? c.time_s * kDriveStallFactor : longest;
+  for (uint8_t i = 0; i < n && i < control::kMaxMotors; ++i) {
+    // The closed loop's configuration was validated; a longer time within kMaxTime is too.
+    (void)stall_[j][i].configure(c);
+    stall_[j][i].reset(static_cast<float>(s[i].raw));
+  }
+}
+
+bool MotorDrive::stalled(uint8_t j, const ServoRun* s, uint8_t n, float period_s) {
+  bool any = false;
+  for (uint8_t i = 0; i < n && i < control::kMaxMotors; ++i) {
+    // Each motor by its own duty and its own encoder: one pushing against a stop, or
+    // against the other motors of the shaft (a fight), stalls whatever the others do.
+    const float duty = static_cast<float>(run_[j].pwm[i]);
+    if (stall_[j][i].update(duty, static_cast<float>(s[i].raw), period_s)) any = true;
+  }
+  return any;
+}
+
 const char* MotorDrive::stop_reason(uint8_t j, const ServoRun* s, uint8_t n, bool estop,
                                     uint32_t now_us, const control::JointTelemetry& t,
                                     const proto::JointConfig& cfg) const {

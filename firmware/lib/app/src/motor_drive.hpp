@@ -27,6 +27,12 @@ class MotorDrive {
   void set(uint8_t j, const proto::DrivePwm* pwm, uint8_t n, uint32_t until_us);
   // Ends the drive; true when one was running.
   bool end(uint8_t j);
+  // The drive's stall watch, per motor, from where the drive begins: its duty at or above
+  // the closed loop's effort bound while its own encoder does not move, for
+  // kDriveStallFactor times the closed loop's time. A renewed drive keeps its clock.
+  void watch_stall(uint8_t j, const control::StallConfig& closed_loop, const ServoRun* s, uint8_t n);
+  // One tick of the watch; true from the tick a motor of the drive stalls.
+  bool stalled(uint8_t j, const ServoRun* s, uint8_t n, float period_s);
   // Why the running drive of joint j must stop this tick, or nullptr.
   const char* stop_reason(uint8_t j, const ServoRun* s, uint8_t n, bool estop, uint32_t now_us,
                           const control::JointTelemetry& t, const proto::JointConfig& cfg) const;
@@ -49,7 +55,15 @@ class MotorDrive {
     int16_t sign_ref[control::kMaxMotors];
   };
   Run run_[kMaxJoints];
+  control::StallWatch stall_[kMaxJoints][control::kMaxMotors];
 };
+
+// A calibration drive presses on purpose (a clamp of the motors against each other, a push
+// against a held gear) while it ramps slowly, so it may stand still at high duty far longer
+// than a closed loop should: up to 3.1 s above 300 PWM in the calibration of a simulated
+// elbow with twice the friction. Its stall time is this many times the joint's stall_ms
+// (6 s at the default 300 ms; at most StallWatch::kMaxTime).
+constexpr float kDriveStallFactor = 20.0f;
 
 }  // namespace app
 }  // namespace aha

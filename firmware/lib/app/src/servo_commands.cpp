@@ -274,6 +274,7 @@ void ServoJoints::on_motor_drive(const proto::Header& h, const proto::MotorDrive
   }
   if (!drive_.driving(j)) {
     if (!drive_.mark_start(j, joint_servos(j), n)) return host_.error(h, ErrorCode::kBusy);
+    drive_.watch_stall(j, ctl_[j].config().stall, joint_servos(j), n);
     if (!enable_joint(j)) {
       torque_off_joint(j);
       raise_fault(j, jf::kServoTimeout, "torque on not confirmed", 0);

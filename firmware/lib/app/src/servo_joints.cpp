@@ -263,7 +263,12 @@ void ServoJoints::step_joint(uint8_t j, uint32_t now_us) {
   check_motion(j, t);
   if (!drive_.driving(j)) return;
   const char* why = drive_.stop_reason(j, s, n, estop_, now_us, t, table_.joints[j].cfg);
-  if (why != nullptr) stop_drive(j, why);
+  if (why != nullptr) return stop_drive(j, why);
+  // A stall is a fault (it blocks the next drive and the closed loop until CLEAR_FAULT).
+  if (drive_.stalled(j, s, n, static_cast<float>(period_us_) * 1.0e-6f)) {
+    raise_fault(j, jf::kStall, "drive: a motor at high PWM without motion for too long (against "
+                "a stop, or against the other motors)", 0);
+  }
 }
 
 void ServoJoints::check_motion(uint8_t j, const control::JointTelemetry& t) {
