@@ -21,7 +21,14 @@ from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 
-from aharobot.protocol import Message, Rejection, SchemaMismatchError, check_board, default_codec
+from aharobot.protocol import (
+    Message,
+    Rejection,
+    SchemaMismatchError,
+    check_board,
+    default_codec,
+    default_schema,
+)
 from aharobot.protocol import messages as m
 
 from .defaults import HOME_TIMEOUT_S
@@ -56,14 +63,15 @@ TELEMETRY_GAP_S = 1.0  # no telemetry for this long while waiting for it: the bo
 # Latched after a target stream stops; the board still accepts moves with it set.
 NON_BLOCKING_FAULTS = int(m.JointFault.COMMAND_TIMEOUT)
 SENT_TARGETS_KEPT = 256  # joints of recent JOINT_TARGETS frames, to name one in an ERROR
-# A joint whose motors do not counter-drive each other (a lone servo) cannot hold the
-# firmware's 3-count band (units.DEFAULT_TOLERANCE): its link floats in the 0.95 deg
-# (11-count) gear gap, and it stops where its P slope
-# gives less than the gear train's breakaway friction (70 PWM +-10 %): 77 / 10 PWM per
-# count on the board's PID, 77 / 8 in the servo's own position loop. Simulated: up to 7.0
-# counts off on each wrist joint (48 moves), 8.0 on the head; stiffer slopes, an integral
-# term or dither make the joint hunt across the gap instead (host/README.md).
-LONE_SERVO_TOLERANCE_COUNTS = {m.JointMode.PWM_PID: 8, m.JointMode.SERVO_POSITION: 10}
+# The at_target band of each kind of servo joint, motor-shaft counts: the schema's
+# conventions, which the firmware's at_target bit uses too. A lone servo (no counter-drive)
+# cannot hold the counter-driven 3 counts: its link floats in its gear gap
+# (protocol/schema.toml says by how much and why).
+CONVENTIONS = default_schema().conventions
+LONE_SERVO_TOLERANCE_COUNTS = {
+    m.JointMode.PWM_PID: CONVENTIONS.at_target_counts_lone_pwm,
+    m.JointMode.SERVO_POSITION: CONVENTIONS.at_target_counts_lone_position,
+}
 LIFT_POLL_S = 0.25  # LIFT_STATUS comes on each change; polled this often meanwhile
 
 JointKey = str | int
@@ -621,15 +629,16 @@ class Board:
     # -- moves ----------------------------------------------------------------------------
     def default_tolerance(self, joint: JointKey) -> float:
         """The band a move of the joint can reach, in rad or m: the firmware's "at
-        target" band for a counter-driven joint (and 1 mm on a lift), the wider band of a
-        lone servo's gear gap and friction otherwise (LONE_SERVO_TOLERANCE_COUNTS)."""
+        target" band of the joint's kind (counter-driven, or the wider band of a lone
+        servo's gear gap and friction: LONE_SERVO_TOLERANCE_COUNTS), 1 mm on a lift."""
         info = self.joint(joint)
         config = self.joint_config(info.index)
         ratio = float(config.ratio)
         text = DEFAULT_TOLERANCE[info.kind]
-        lone = LONE_SERVO_TOLERANCE_COUNTS.get(config.mode)
-        if info.kind == REVOLUTE and lone is not None and not config.counter_drive_enable:
-            text = f"{lone}c"
+        if info.kind == REVOLUTE and config.mode in LONE_SERVO_TOLERANCE_COUNTS:
+            position = config.mode == m.JointMode.SERVO_POSITION
+            band = CONVENTIONS.at_target_band(position, bool(config.counter_drive_enable))
+            text = f"{band}c"
         return parse_position(text, info.kind, ratio)
 
     def move_timeout(self, targets: Mapping[JointKey, float]) -> float:

@@ -296,8 +296,11 @@ def convention_lines(schema: Schema) -> list[str]:
     return [
         "// Encoder counts per turn of a motor shaft.",
         f"constexpr int32_t kCountsPerTurn = {conv.counts_per_turn};",
-        "// joint_status.at_target: |q_r - q| within this many motor-shaft counts.",
+        "// joint_status.at_target: |q_r - q| within this many motor-shaft counts, of a",
+        "// counter-driven joint, a pwm_pid joint without counter-drive, a servo_position joint.",
         f"constexpr int32_t kAtTargetCounts = {conv.at_target_counts};",
+        f"constexpr int32_t kAtTargetCountsLonePwm = {conv.at_target_counts_lone_pwm};",
+        f"constexpr int32_t kAtTargetCountsLonePosition = {conv.at_target_counts_lone_position};",
         "// INFO joint name of each lift axis, by axis index.",
         f"constexpr const char* const kLiftAxisNames[kMaxLiftAxes] = {{{names}}};",
     ]

@@ -250,8 +250,17 @@ class Conventions:
     """The schema's [conventions]: shared facts that change no byte on the wire."""
 
     counts_per_turn: int  # encoder counts per turn of a motor shaft
-    at_target_counts: int  # the at_target band, motor-shaft counts
+    at_target_counts: int  # the at_target band of a counter-driven joint, motor-shaft counts
     lift_axis_names: tuple[str, ...]  # INFO joint name of each lift axis, by index
+    at_target_counts_lone_pwm: int  # ... of a pwm_pid joint without counter-drive
+    at_target_counts_lone_position: int  # ... of a servo_position joint
+
+    def at_target_band(self, servo_position: bool, counter_drive: bool) -> int:
+        """The at_target band of a servo joint, motor-shaft counts: the firmware's
+        `app::at_target_counts` (counter-drive counts only in PWM mode)."""
+        if servo_position:
+            return self.at_target_counts_lone_position
+        return self.at_target_counts if counter_drive else self.at_target_counts_lone_pwm
 
 
 @dataclass(frozen=True)
@@ -365,8 +374,9 @@ class _Loader:
     def load_conventions(self) -> Conventions:
         table = self.doc.get("conventions", {})
         counts = table.get("counts_per_turn")
-        band = table.get("at_target_counts")
-        for key, value in (("counts_per_turn", counts), ("at_target_counts", band)):
+        bands = ("at_target_counts", "at_target_counts_lone_pwm", "at_target_counts_lone_position")
+        for key in ("counts_per_turn", *bands):
+            value = table.get(key)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise SchemaError(f"conventions.{key}: must be a positive integer")
         names = table.get("lift_axis_names")
@@ -377,7 +387,8 @@ class _Loader:
             self.check_name(name, "conventions.lift_axis_names")
             if len(name) > max_len:
                 raise SchemaError(f"conventions.lift_axis_names: {name!r} too long")
-        return Conventions(counts, band, tuple(names))
+        band, lone_pwm, lone_position = (table[key] for key in bands)
+        return Conventions(counts, band, tuple(names), lone_pwm, lone_position)
 
     def load_enums(self) -> None:
         for name, table in self.doc.get("enums", {}).items():

@@ -345,3 +345,60 @@ TEST_CASE("the board object has a bounded size") {
   // It is meant to live in static storage on the ESP32: keep an eye on it.
   CHECK(sizeof(app::Board) < 24 * 1024);
 }
+
+namespace {
+
+// The at_target bit of joint j after one tick with its servos `off` counts from where it
+// holds (`set` moves the fake encoders).
+template <class Set>
+bool at_target_when_off(Rig& rig, uint8_t j, int off, Set set) {
+  set(off);
+  rig.host.take();
+  rig.ticks(1);
+  const auto out = rig.host.take();
+  const proto::Message* t = Host::last(out, MsgId::kTelemetry);
+  REQUIRE(t != nullptr);
+  return (t->body.telemetry.joints[j].status & proto::joint_status::kAtTarget) != 0;
+}
+
+}  // namespace
+
+TEST_CASE("telemetry: at_target is the band of the joint's kind") {
+  Rig rig;
+  rig.options.telemetry_divider = 1;
+  app::Board& b = rig.make_unwatched();
+  rig.send(fake::torque(0xFF, true));
+  rig.ticks(2);  // holding where they stand
+  const auto elbow = [&rig](int off) { rig.bus.set_joint({8, 9, 10, 11}, off, true); };
+  const auto wrist = [&rig](int off) { rig.bus[12].set_position(2048 + off); };
+  const int cd = app::at_target_counts(b.table().joints[1].cfg);
+  const int lone = app::at_target_counts(b.table().joints[2].cfg);
+  CHECK(cd == proto::kAtTargetCounts);
+  CHECK(lone == proto::kAtTargetCountsLonePwm);
+  REQUIRE(lone > cd + 1);
+  CHECK(at_target_when_off(rig, 1, cd - 1, elbow));
+  CHECK_FALSE(at_target_when_off(rig, 1, cd + 1, elbow));
+  elbow(0);
+  CHECK(at_target_when_off(rig, 2, lone - 1, wrist));  // a lone servo floats in its gap
+  CHECK_FALSE(at_target_when_off(rig, 2, lone + 1, wrist));
+  // Switching counter-drive off (torque off: the bias signs are layout) makes the elbow a
+  // joint of lone servos.
+  proto::JointConfig c = b.table().joints[1].cfg;
+  c.counter_drive_enable = false;
+  rig.send(fake::torque(1u << 1, false));
+  REQUIRE(fake::is_ack(rig.send(c), MsgId::kJointConfig));
+  rig.send(fake::torque(1u << 1, true));
+  rig.ticks(2);
+  CHECK(at_target_when_off(rig, 1, lone - 1, elbow));
+
+  Rig head(proto::BoardRole::kHead);
+  head.options.telemetry_divider = 1;
+  app::Board& h = head.make_unwatched();
+  head.send(fake::torque(0xFF, true));
+  head.ticks(2);
+  const int own = app::at_target_counts(h.table().joints[0].cfg);
+  CHECK(own == proto::kAtTargetCountsLonePosition);
+  const auto pan = [&head](int off) { head.bus[1].set_position(2048 + off); };
+  CHECK(at_target_when_off(head, 0, own - 1, pan));
+  CHECK_FALSE(at_target_when_off(head, 0, own + 1, pan));
+}

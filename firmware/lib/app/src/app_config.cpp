@@ -151,6 +151,11 @@ int16_t offset_counts(float offset_rad) {
   return static_cast<int16_t>(k);
 }
 
+int32_t at_target_counts(const proto::JointConfig& c) {
+  if (c.mode == JointMode::kServoPosition) return proto::kAtTargetCountsLonePosition;
+  return c.counter_drive_enable ? proto::kAtTargetCounts : proto::kAtTargetCountsLonePwm;
+}
+
 uint32_t ticks_for(uint32_t interval_us, uint32_t tick_period_us, uint32_t lo, uint32_t hi) {
   const uint32_t p = tick_period_us == 0 ? 1u : tick_period_us;
   const uint32_t n = static_cast<uint32_t>((static_cast<uint64_t>(interval_us) + p / 2u) / p);

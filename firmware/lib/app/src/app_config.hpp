@@ -99,6 +99,11 @@ constexpr uint32_t kReferenceTickUs = 15000;
 // Offset (servo shaft angle at joint zero, rad) as a raw encoder count 0..4095.
 int16_t offset_counts(float offset_rad);
 
+// The joint's at_target band, motor-shaft counts (the schema's conventions, which the
+// host's default move tolerance uses too): counter-driven, a lone servo under the board's
+// PID, or a servo in its own position loop. Counter-drive counts only in PWM mode.
+int32_t at_target_counts(const proto::JointConfig& c);
+
 // Whole-table checks: every joint valid (to_control), indices in order, no servo id used
 // twice on the board, at most kMaxBoardServos servos. Field/index of the verdict refer to
 // the JOINT_CONFIG of joint `*bad_joint`.

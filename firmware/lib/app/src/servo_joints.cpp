@@ -16,8 +16,6 @@ namespace {
 using proto::JointMode;
 using proto::LogLevel;
 
-// |q_r - q| below this (servo frame) counts as at target: 3 encoder counts.
-constexpr float kAtTargetRad = static_cast<float>(proto::kAtTargetCounts) / kCountsPerRad;
 // Servo error bits that fault a joint. An angle-sensor error also voids the reading.
 constexpr uint8_t kFaultErrorBits =
     static_cast<uint8_t>(servo::err::kVoltage | servo::err::kAngleSensor |
@@ -386,7 +384,9 @@ void ServoJoints::report(proto::Telemetry& m) const {
     if (on) st |= js::kTorqueOn;
     if (drive_.driving(j)) st |= js::kDriving;
     if (running && !c.trajectory().done()) st |= js::kMoving;
-    if (running && t.valid && fabsf(t.q_target - t.q) <= kAtTargetRad) st |= js::kAtTarget;
+    // |q_r - q| in the servo frame, within the band of the joint's kind.
+    const float band = static_cast<float>(at_target_counts(cfg)) / kCountsPerRad;
+    if (running && t.valid && fabsf(t.q_target - t.q) <= band) st |= js::kAtTarget;
     if (on && limited_[j]) st |= js::kLimited;
     if (running && pwm) {
       bool sat = t.saturated;

@@ -43,8 +43,11 @@ constexpr size_t kDriveMaxTravel = 512;
 // Conventions: shared facts that change no byte on the wire (not in the hash)
 // Encoder counts per turn of a motor shaft.
 constexpr int32_t kCountsPerTurn = 4096;
-// joint_status.at_target: |q_r - q| within this many motor-shaft counts.
+// joint_status.at_target: |q_r - q| within this many motor-shaft counts, of a
+// counter-driven joint, a pwm_pid joint without counter-drive, a servo_position joint.
 constexpr int32_t kAtTargetCounts = 3;
+constexpr int32_t kAtTargetCountsLonePwm = 8;
+constexpr int32_t kAtTargetCountsLonePosition = 10;
 // INFO joint name of each lift axis, by axis index.
 constexpr const char* const kLiftAxisNames[kMaxLiftAxes] = {"lift_left", "lift_right"};
 
