@@ -509,3 +509,80 @@ TEST_CASE("a servo missing at its probe gets PWM 0 and torque off every tick, so
     CHECK(rig.bus[12].torque() == 0);
   }
 }
+
+TEST_CASE("a JOINT_CONFIG that drops a servo whose torque off is unconfirmed still switches it off") {
+  SUBCASE("away through the drop: told torque off every tick, limp when it returns") {
+    Rig rig;
+    app::Board& b = rig.make_unwatched();
+    rig.send(fake::torque(0x04, true));  // joint 2: servo 12
+    rig.ticks(2);
+    rig.bus[12].set_output(true, 300);   // as if its joint had been driving it
+    rig.bus[12].present = false;
+    CHECK(Host::has_log(rig.send(fake::torque(0x04, false)), "torque off not confirmed"));
+    proto::JointConfig c = b.table().joints[2].cfg;
+    c.motors[0].servo_id = 20;  // the joint moves to another servo; 12 leaves the table
+    const auto out = rig.send(c);
+    CHECK(fake::is_ack(out, MsgId::kJointConfig));
+    CHECK(Host::has_log(out, "servo 12 left the table"));
+    CHECK(b.released_servo_count() == 1);
+    rig.ticks(3);
+    rig.bus[12].present = true;  // back, still with torque and duty on
+    REQUIRE(rig.bus[12].torque() == 1);
+    rig.ticks(1);
+    CHECK(rig.bus[12].torque() == 0);
+    // A table that takes it again probes it: it is the table's again, and servo 20 (never
+    // found, so never confirmed off either) is the released one now.
+    c.motors[0].servo_id = 12;
+    CHECK(fake::is_ack(rig.send(c), MsgId::kJointConfig));
+    CHECK(b.released_servo_count() == 1);
+    const size_t before = rig.bus.requests.size();
+    rig.ticks(2);
+    bool to_12 = false;
+    bool to_20 = false;
+    for (size_t i = before; i < rig.bus.requests.size(); ++i) {
+      const fake::Bytes& r = rig.bus.requests[i];
+      if (r[4] != 0x83 || r[5] != 40) continue;  // SYNC_WRITE of torque enable
+      for (size_t k = 7; k + 1 < r.size(); k += 2) {
+        to_12 = to_12 || r[k] == 12;
+        to_20 = to_20 || r[k] == 20;
+      }
+    }
+    CHECK_FALSE(to_12);
+    CHECK(to_20);
+  }
+  SUBCASE("answering at the drop: switched off and confirmed then, nothing kept") {
+    Rig rig;
+    app::Board& b = rig.make_unwatched();
+    rig.send(fake::torque(0xFF, true));
+    rig.ticks(2);
+    rig.bus[12].mute = true;  // hears, does not answer: the SET_TORQUE off is unconfirmed
+    rig.send(fake::torque(0x04, false));
+    rig.bus[12].mute = false;
+    rig.bus[12].set_output(true, 300);  // and, say, it missed the write too
+    proto::JointConfig c = b.table().joints[2].cfg;
+    c.motors[0].servo_id = 20;
+    CHECK(fake::is_ack(rig.send(c), MsgId::kJointConfig));
+    CHECK(rig.bus[12].torque() == 0);
+    CHECK(rig.bus[12].pwm() == 0);
+    CHECK(b.released_servo_count() == 0);
+  }
+  SUBCASE("RESTORE_DEFAULTS drops an appended joint's servo the same way") {
+    Rig rig;
+    app::Board& b = rig.make_unwatched();
+    rig.bus.add({30});
+    proto::JointConfig c = b.table().joints[2].cfg;
+    c.joint = b.table().count;  // appended: joint 6 on servo 30
+    c.motors[0].servo_id = 30;
+    REQUIRE(fake::is_ack(rig.send(c), MsgId::kJointConfig));
+    rig.send(fake::torque(static_cast<uint8_t>(1u << c.joint), true));
+    rig.ticks(2);
+    REQUIRE(rig.bus[30].torque() == 1);
+    rig.bus[30].present = false;
+    rig.send(fake::torque(static_cast<uint8_t>(1u << c.joint), false));
+    CHECK(fake::is_ack(rig.send(proto::RestoreDefaults{}), MsgId::kRestoreDefaults));
+    CHECK(b.released_servo_count() == 1);
+    rig.bus[30].present = true;
+    rig.ticks(1);
+    CHECK(rig.bus[30].torque() == 0);
+  }
+}

@@ -106,6 +106,8 @@ class Board final : private HostLink::Handler {
   uint8_t lift_axis_count() const { return lift_.joint_count(); }
   const lift::LiftAxis& lift_axis(uint8_t axis) const { return lift_.axis(axis); }
   uint8_t servo_count() const { return servo_.servos().count(); }
+  // Servos out of the table still told torque off every tick (ServoSet::released_count).
+  uint8_t released_servo_count() const { return servo_.servos().released_count(); }
   uint16_t joint_fault(uint8_t joint) const;
   bool joint_torque(uint8_t joint) const;
   const JointTable& table() const { return servo_.table(); }

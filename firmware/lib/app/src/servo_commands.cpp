@@ -240,8 +240,8 @@ void ServoJoints::on_joint_config(const proto::Header& h, const proto::JointConf
     if (signs_changed) fault_[j] = static_cast<uint16_t>(fault_[j] & ~jf::kMountSign);
     if (drive_.driving(j)) {
       stop_drive(j, "joint reconfigured");
-      // At once and by the old wiring: a servo the new table drops is never written
-      // again, so a pending torque-off would not reach it.
+      // At once and by the old wiring; a servo the new table drops without confirming it
+      // is told torque off every tick from then on (ServoSet::released_count).
       torque_off_joint(j);
     }
     drive_.forget_sign_ref(j);

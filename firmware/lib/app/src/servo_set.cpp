@@ -26,12 +26,14 @@ ServoSet::ServoSet(servo::Transport& link, const servo::BusConfig& config, Clock
       table_(table),
       fault_ticks_(fault_ticks),
       n_(0),
+      released_n_(0),
       health_next_(0),
       bus_error_(false),
       sync_read_failures_(0),
       time_() {
   memset(servos_, 0, sizeof servos_);
   memset(old_, 0, sizeof old_);
+  memset(released_, 0, sizeof released_);
   memset(ids_, 0, sizeof ids_);
   memset(map_, 0, sizeof map_);
   memset(duty_, 0, sizeof duty_);
@@ -70,6 +72,46 @@ void ServoSet::rebuild(bool probe_all, uint8_t (&first)[kMaxJoints]) {
   }
   n_ = n;
   health_next_ = 0;
+  release_dropped(n_old);
+}
+
+bool ServoSet::in_table(uint8_t id) const {
+  for (uint8_t k = 0; k < n_; ++k) {
+    if (servos_[k].id == id) return true;
+  }
+  return false;
+}
+
+void ServoSet::release_dropped(uint8_t n_old) {
+  // A servo the table takes again is the table's (probed, or kept with its pending state).
+  uint8_t kept = 0;
+  for (uint8_t r = 0; r < released_n_; ++r) {
+    if (!in_table(released_[r])) released_[kept++] = released_[r];
+  }
+  released_n_ = kept;
+  // A dropped servo is never read or written by the table again, so a torque-off it has
+  // not confirmed (a fault's, an unconfirmed SET_TORQUE off's, the e-stop's, or a missing
+  // servo's) must not end with it: once more now, with read-back, and if that does not
+  // confirm it, with every tick's writes from now on.
+  for (uint8_t k = 0; k < n_old; ++k) {
+    const ServoRun& o = old_[k];
+    if (!o.torque_off_pending || in_table(o.id) || make_limp(o.id)) continue;
+    bool known = false;
+    for (uint8_t r = 0; r < released_n_; ++r) known = known || released_[r] == o.id;
+    if (known) continue;
+    if (released_n_ == kMaxBoardServos) {
+      // Bounded: the oldest is given up, and said so.
+      Text t;
+      t.s("servo ").u(released_[0]).s(": no longer told torque off (too many released servos)");
+      host_.log(LogLevel::kWarning, t);
+      memmove(released_, released_ + 1, kMaxBoardServos - 1u);
+      --released_n_;
+    }
+    released_[released_n_++] = o.id;
+    Text t;
+    t.s("servo ").u(o.id).s(" left the table with its torque off unconfirmed: told torque off every tick");
+    host_.log(LogLevel::kWarning, t);
+  }
 }
 
 bool ServoSet::keep_state(ServoRun& s, uint8_t n_old) {
@@ -112,26 +154,28 @@ bool ServoSet::reprobe(ServoRun& s) {
   // had: it goes limp now, and PWM 0 and torque off go out to it with every tick's writes
   // until a probe finds it (no reply awaited), in case it was away.
   if (!s.present) {
-    make_limp(s.id);
+    (void)make_limp(s.id);
     s.torque_off_pending = true;
   }
   return s.present;
 }
 
-void ServoSet::make_limp(uint8_t id) {
+bool ServoSet::make_limp(uint8_t id) {
   using servo::reg::kGoalPwm;
   using servo::reg::kTorqueEnable;
   const uint32_t t0 = bus_begin();
-  for (uint8_t round = 0; round < kLimpRounds; ++round) {
+  bool limp = false;
+  for (uint8_t round = 0; round < kLimpRounds && !limp; ++round) {
     const bool pwm = bus_.write_u16(id, kGoalPwm, 0) == BusStatus::Ok;
     const bool off = bus_.set_torque(id, false) == BusStatus::Ok;
     if (!pwm || !off) continue;
     // Read back torque enable through goal PWM in one read.
     uint8_t r[kGoalPwm + 2 - kTorqueEnable];
     if (bus_.read(id, kTorqueEnable, sizeof r, r) != BusStatus::Ok) continue;
-    if (r[0] == 0 && r[kGoalPwm - kTorqueEnable] == 0 && r[kGoalPwm + 1 - kTorqueEnable] == 0) break;
+    limp = r[0] == 0 && r[kGoalPwm - kTorqueEnable] == 0 && r[kGoalPwm + 1 - kTorqueEnable] == 0;
   }
   bus_end(t0);
+  return limp;
 }
 
 BusStatus ServoSet::configure_position_mode(uint8_t id) {
@@ -305,6 +349,11 @@ void ServoSet::write_torque_offs() {
     // Only a servo that answered this tick's read: a silent one (or a missing one, which
     // is not read) would cost timeouts.
     if (check < 0 && s.valid) check = static_cast<int16_t>(k);
+  }
+  for (uint8_t r = 0; r < released_n_; ++r) {
+    ids_[n] = released_[r];
+    block_[n] = 0;
+    ++n;
   }
   if (n == 0) return;
   (void)bus_.sync_write(servo::reg::kTorqueEnable, 1, ids_, n, block_);

@@ -57,6 +57,12 @@ class ServoSet {
   // (read back, as at start-up), since it may hear the bus and is never written again.
   bool reprobe(ServoRun& s);
 
+  // Servos a new table dropped while their torque-off was still unconfirmed (and that did
+  // not confirm one more PWM 0 and torque off with read-back then): torque off goes out to
+  // them with every tick's writes until a table takes them again or the board resets.
+  uint8_t released_count() const { return released_n_; }
+  uint8_t released_id(uint8_t k) const { return released_[k]; }
+
   // One SYNC_READ of every present servo's position; logs servos dropping out and back.
   void read_positions();
   // Goal PWM 0 (or goal = present position) then torque on, each write checked.
@@ -86,7 +92,10 @@ class ServoSet {
 
  private:
   servo::BusStatus configure_position_mode(uint8_t id);
-  void make_limp(uint8_t id);
+  // PWM 0 and torque off, read back (kLimpRounds); true when the read-back confirmed it.
+  bool make_limp(uint8_t id);
+  void release_dropped(uint8_t n_old);
+  bool in_table(uint8_t id) const;
   bool keep_state(ServoRun& s, uint8_t n_old);
   void note_reading(ServoRun& s, const servo::ReadResult& r, int16_t pos);
   void write_pwm();
@@ -103,13 +112,15 @@ class ServoSet {
   ServoRun servos_[kMaxBoardServos];
   ServoRun old_[kMaxBoardServos];  // scratch of rebuild
   uint8_t n_;
+  uint8_t released_[kMaxBoardServos];
+  uint8_t released_n_;
   uint8_t health_next_;
   bool bus_error_;
   uint32_t sync_read_failures_;
   BusTime time_;
 
   // Scratch of the sync reads and writes.
-  uint8_t ids_[kMaxBoardServos];
+  uint8_t ids_[2 * kMaxBoardServos];  // the table's servos, and the released ones
   uint8_t map_[kMaxBoardServos];
   int16_t duty_[kMaxBoardServos];
   int16_t pos_[kMaxBoardServos];
