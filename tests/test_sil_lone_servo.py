@@ -38,6 +38,21 @@ def test_every_move_of_a_lone_servo_settles_within_the_default_tolerance(
     assert all(abs(e) * RAD_PER_COUNT <= tolerance for e in errors), errors
 
 
+@pytest.mark.parametrize("joint", ["wrist_roll", "wrist_yaw"])
+def test_the_board_reports_at_target_where_the_host_counts_a_lone_servo_settled(
+    board: Board, joint: str
+) -> None:
+    """One band on both sides (the schema's conventions): the board's at_target bit is set
+    after every move the host's --wait counts as settled, however far in its gear gap."""
+    board.enable(joint)
+    errors = []
+    for deg in MOVES_DEG:
+        result = board.move_until_settled({joint: math.radians(deg)})
+        errors.append(round(result.error(joint) / RAD_PER_COUNT, 1))
+        state = board.current_states()[joint]
+        assert state.status & m.JointStatus.AT_TARGET, (deg, errors)
+
+
 def test_only_joints_without_counter_drive_get_the_lone_servo_band(board: Board) -> None:
     for joint in ("shoulder", "elbow"):
         assert board.joint_config(joint).counter_drive_enable

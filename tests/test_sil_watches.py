@@ -46,3 +46,46 @@ def test_the_mis_wired_elbow_faults_stall_within_half_a_second_of_its_first_move
 def test_a_well_wired_elbow_moves_without_a_fault_on_a_high_friction_plant() -> None:
     fault, _ = first_fault_after_move(SimSetup(friction_scale=2.0, backlash_deg=2.0), 300.0, 200)
     assert fault == 0
+
+
+def drive_elbow(setup: SimSetup, pwm: int, ticks: int) -> tuple[int, int, str]:
+    """A MOTOR_DRIVE renewed every tick (as calibration drives) of +pwm in the joint's
+    direction by the configured mounts: (fault bits, ticks until the drive ended or
+    faulted, the board's last LOG line)."""
+    with Session.sim(setup) as s:
+        board = s.board
+        config = board.joint_config(ELBOW)
+        duties = [int(mc.mount) * pwm for mc in config.motors]
+        logs: list[str] = []
+        with (
+            board.link.queue(("telemetry", "log"), maxsize=4 * ticks) as stream,
+            board.telemetry_on(None),
+        ):
+            s.transport.step()  # a first reading: a drive starts from where the motors are
+            board.next_telemetry(stream)
+            for k in range(ticks):
+                board.motor_drive(ELBOW, duties, 0.3)
+                s.transport.step()
+                tel = board.next_telemetry(stream, on_other=lambda msg: logs.append(msg.text))
+                state = board.joint_states(tel)[ELBOW]
+                if state.fault or not state.driving:
+                    return int(state.fault), k, logs[-1] if logs else ""
+    return 0, ticks, ""
+
+
+DRIVE_STALL_S = 20 * 0.3  # the firmware's kDriveStallFactor x the default stall_ms
+
+
+def test_a_drive_whose_motors_fight_faults_stall_after_the_drive_stall_time() -> None:
+    """Servos 10 and 11 mounted the other way than configured: a drive by the configured
+    mounts has them push against servos 8 and 9, so the shaft stands still at 400 PWM."""
+    fault, tick, log = drive_elbow(SimSetup(flip_servos=(10, 11)), 400, 600)
+    assert fault & m.JointFault.STALL, (fault, tick, log)
+    assert DRIVE_STALL_S - 0.1 <= tick * 0.015 <= DRIVE_STALL_S + 0.1, tick
+    assert "drive: a motor at high PWM without motion" in log
+
+
+def test_the_same_drive_of_a_well_wired_elbow_moves_and_ends_without_a_fault() -> None:
+    fault, tick, log = drive_elbow(SimSetup(), 400, 600)
+    assert fault == 0 and tick < 200, (fault, tick, log)
+    assert "turned farther than the drive allows" in log
