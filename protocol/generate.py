@@ -301,6 +301,8 @@ def convention_lines(schema: Schema) -> list[str]:
         f"constexpr int32_t kAtTargetCounts = {conv.at_target_counts};",
         f"constexpr int32_t kAtTargetCountsLonePwm = {conv.at_target_counts_lone_pwm};",
         f"constexpr int32_t kAtTargetCountsLonePosition = {conv.at_target_counts_lone_position};",
+        "// A MOTOR_DRIVE's stall time, in multiples of the joint's stall_ms.",
+        f"constexpr int32_t kDriveStallFactor = {conv.drive_stall_factor};",
         "// INFO joint name of each lift axis, by axis index.",
         f"constexpr const char* const kLiftAxisNames[kMaxLiftAxes] = {{{names}}};",
     ]

@@ -254,6 +254,7 @@ class Conventions:
     lift_axis_names: tuple[str, ...]  # INFO joint name of each lift axis, by index
     at_target_counts_lone_pwm: int  # ... of a pwm_pid joint without counter-drive
     at_target_counts_lone_position: int  # ... of a servo_position joint
+    drive_stall_factor: int  # a MOTOR_DRIVE's stall time in multiples of stall_ms
 
     def at_target_band(self, servo_position: bool, counter_drive: bool) -> int:
         """The at_target band of a servo joint, motor-shaft counts: the firmware's
@@ -375,7 +376,7 @@ class _Loader:
         table = self.doc.get("conventions", {})
         counts = table.get("counts_per_turn")
         bands = ("at_target_counts", "at_target_counts_lone_pwm", "at_target_counts_lone_position")
-        for key in ("counts_per_turn", *bands):
+        for key in ("counts_per_turn", "drive_stall_factor", *bands):
             value = table.get(key)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 raise SchemaError(f"conventions.{key}: must be a positive integer")
@@ -388,7 +389,8 @@ class _Loader:
             if len(name) > max_len:
                 raise SchemaError(f"conventions.lift_axis_names: {name!r} too long")
         band, lone_pwm, lone_position = (table[key] for key in bands)
-        return Conventions(counts, band, tuple(names), lone_pwm, lone_position)
+        factor = table["drive_stall_factor"]
+        return Conventions(counts, band, tuple(names), lone_pwm, lone_position, factor)
 
     def load_enums(self) -> None:
         for name, table in self.doc.get("enums", {}).items():

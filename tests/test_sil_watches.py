@@ -1,11 +1,14 @@
 """A powered joint is watched, on the real firmware against the simulated elbow: the
 mis-wired elbow (servos 10 and 11 mounted the other way than the defaults say) stops
-itself with a stall fault within 0.5 s of its first move, and a well-wired one does not."""
+itself with a stall fault within 0.5 s of its first move, and a well-wired one does not;
+an open-loop drive (MOTOR_DRIVE) whose motors fight faults stall after the drive's stall
+time, and the same drive of a well-wired elbow moves."""
 
 from __future__ import annotations
 
 import pytest
 from aharobot.bench.session import Session, SimSetup
+from aharobot.protocol import default_schema
 from aharobot.protocol import messages as m
 from aharobot.units import RAD_PER_COUNT
 from conftest import need_sil_library
@@ -48,13 +51,15 @@ def test_a_well_wired_elbow_moves_without_a_fault_on_a_high_friction_plant() -> 
     assert fault == 0
 
 
-def drive_elbow(setup: SimSetup, pwm: int, ticks: int) -> tuple[int, int, str]:
+def drive_elbow(setup: SimSetup, pwm: int, ticks: int) -> tuple[int, int, str, float]:
     """A MOTOR_DRIVE renewed every tick (as calibration drives) of +pwm in the joint's
     direction by the configured mounts: (fault bits, ticks until the drive ended or
-    faulted, the board's last LOG line)."""
+    faulted, the board's last LOG line, the drive's stall time in s: the schema's factor
+    times the joint's stall_ms)."""
     with Session.sim(setup) as s:
         board = s.board
         config = board.joint_config(ELBOW)
+        stall_s = default_schema().conventions.drive_stall_factor * config.stall_ms / 1000
         duties = [int(mc.mount) * pwm for mc in config.motors]
         logs: list[str] = []
         with (
@@ -69,23 +74,20 @@ def drive_elbow(setup: SimSetup, pwm: int, ticks: int) -> tuple[int, int, str]:
                 tel = board.next_telemetry(stream, on_other=lambda msg: logs.append(msg.text))
                 state = board.joint_states(tel)[ELBOW]
                 if state.fault or not state.driving:
-                    return int(state.fault), k, logs[-1] if logs else ""
-    return 0, ticks, ""
-
-
-DRIVE_STALL_S = 20 * 0.3  # the firmware's kDriveStallFactor x the default stall_ms
+                    return int(state.fault), k, logs[-1] if logs else "", stall_s
+    return 0, ticks, "", stall_s
 
 
 def test_a_drive_whose_motors_fight_faults_stall_after_the_drive_stall_time() -> None:
     """Servos 10 and 11 mounted the other way than configured: a drive by the configured
     mounts has them push against servos 8 and 9, so the shaft stands still at 400 PWM."""
-    fault, tick, log = drive_elbow(SimSetup(flip_servos=(10, 11)), 400, 600)
+    fault, tick, log, stall_s = drive_elbow(SimSetup(flip_servos=(10, 11)), 400, 600)
     assert fault & m.JointFault.STALL, (fault, tick, log)
-    assert DRIVE_STALL_S - 0.1 <= tick * 0.015 <= DRIVE_STALL_S + 0.1, tick
+    assert stall_s - 0.1 <= tick * 0.015 <= stall_s + 0.1, (tick, stall_s)
     assert "drive: a motor at high PWM without motion" in log
 
 
 def test_the_same_drive_of_a_well_wired_elbow_moves_and_ends_without_a_fault() -> None:
-    fault, tick, log = drive_elbow(SimSetup(), 400, 600)
+    fault, tick, log, _ = drive_elbow(SimSetup(), 400, 600)
     assert fault == 0 and tick < 200, (fault, tick, log)
     assert "turned farther than the drive allows" in log

@@ -58,12 +58,10 @@ class MotorDrive {
   control::StallWatch stall_[kMaxJoints][control::kMaxMotors];
 };
 
-// A calibration drive presses on purpose (a clamp of the motors against each other, a push
-// against a held gear) while it ramps slowly, so it may stand still at high duty far longer
-// than a closed loop should: up to 3.1 s above 300 PWM in the calibration of a simulated
-// elbow with twice the friction. Its stall time is this many times the joint's stall_ms
-// (6 s at the default 300 ms; at most StallWatch::kMaxTime).
-constexpr float kDriveStallFactor = 20.0f;
+// A calibration drive presses on purpose while it ramps slowly, so it may stand still at
+// high duty far longer than a closed loop should: its stall time is the schema's
+// drive_stall_factor times the joint's stall_ms (at most StallWatch::kMaxTime).
+constexpr float kDriveStallFactor = static_cast<float>(proto::kDriveStallFactor);
 
 }  // namespace app
 }  // namespace aha

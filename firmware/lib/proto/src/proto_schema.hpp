@@ -48,6 +48,8 @@ constexpr int32_t kCountsPerTurn = 4096;
 constexpr int32_t kAtTargetCounts = 3;
 constexpr int32_t kAtTargetCountsLonePwm = 8;
 constexpr int32_t kAtTargetCountsLonePosition = 10;
+// A MOTOR_DRIVE's stall time, in multiples of the joint's stall_ms.
+constexpr int32_t kDriveStallFactor = 20;
 // INFO joint name of each lift axis, by axis index.
 constexpr const char* const kLiftAxisNames[kMaxLiftAxes] = {"lift_left", "lift_right"};
 
