@@ -192,3 +192,15 @@ TEST_CASE("watches: stall_pwm 0 switches the drive's watch off with the closed l
   CHECK(drive_until_fault(rig, 800, 2 * stall, [](int) {}) == 2 * stall);
   CHECK(b.joint_fault(kElbow) == 0);
 }
+
+TEST_CASE("watches: a blocked servo-position joint faults stall too (the board's PID on its error)") {
+  Rig rig(proto::BoardRole::kHead);
+  app::Board& b = rig.make();
+  REQUIRE(b.table().joints[0].cfg.mode == proto::JointMode::kServoPosition);
+  rig.send(fake::torque(0xFF, true));
+  rig.ticks(2);
+  rig.send(fake::targets({{0, 0.5f}}, proto::TargetKind::kOneShot));
+  rig.ticks(40);  // 0.6 s: the fake servo never follows its goal
+  CHECK((b.joint_fault(0) & jf::kStall) != 0);
+  CHECK(rig.bus[1].torque() == 0);
+}
