@@ -14,7 +14,8 @@
 //  3. board = servos: once a servo has heard the bus for kSettleTicks ticks and its
 //     joint has been without permission (or switched off by the board) for as long, the
 //     fake servo holds torque off and PWM 0; a joint the board runs has every servo
-//     powered in its mode;
+//     powered in its mode; a servo a new table dropped (one the table named since the
+//     boot) holds torque off once it has heard the bus for as long after the drop;
 //  4. every frame the board sends decodes (the fake host end checks it), and ASan/UBSan.
 //
 // The script ends with every servo healthy for a settling time, so a torque-off the
@@ -251,6 +252,8 @@ class Harness {
     next_tick_us_ = clock_.t;
     memset(permit_, 0, sizeof permit_);
     memset(seen_fault_, 0, sizeof seen_fault_);
+    memset(named_, 0, sizeof named_);
+    memset(named_ever_, 0, sizeof named_ever_);
     for (Permit& p : permit_) {
       p.off = true;
       p.off_since = ticks_;
@@ -410,7 +413,13 @@ class Harness {
       p.off = off;
     }
     check_writes();
-    for (size_t k = 0; k < kBusCount; ++k) check_servo(kBusIds[k], heard_[k]);
+    for (size_t k = 0; k < kBusCount; ++k) {
+      const bool named = joint_of(kBusIds[k]) != kNoJoint;
+      if (!named && named_[k]) unnamed_since_[k] = ticks_;
+      named_[k] = named;
+      named_ever_[k] = named_ever_[k] || named;
+      check_servo(k);
+    }
   }
 
   // 1 and 2 on every packet the board wrote since the last check.
@@ -448,10 +457,17 @@ class Harness {
   }
 
   // 3 on one fake servo.
-  void check_servo(uint8_t id, uint32_t heard) {
+  void check_servo(size_t k) {
+    const uint8_t id = kBusIds[k];
+    const uint32_t heard = heard_[k];
     const fake::Servo& s = bus_.servos.at(id);
     const uint8_t j = joint_of(id);
-    if (j == kNoJoint) return;  // the table no longer names it: out of the board's reach
+    if (j == kNoJoint) {
+      // Dropped by a new table: switched off then, or told torque off every tick since.
+      if (!named_ever_[k] || heard < kSettleTicks || ticks_ - unnamed_since_[k] < kSettleTicks) return;
+      FUZZ_CHECK(s.torque() == 0);
+      return;
+    }
     const proto::JointConfig& c = board_->table().joints[j].cfg;
     const bool pwm_mode = c.mode == proto::JointMode::kPwmPid;
     if (board_->joint_torque(j)) {
@@ -480,6 +496,9 @@ class Harness {
   Permit permit_[app::kMaxJoints];
   uint16_t seen_fault_[app::kMaxJoints] = {};
   uint32_t heard_[kBusCount] = {};
+  bool named_[kBusCount] = {};         // the table named it at the last check
+  bool named_ever_[kBusCount] = {};    // ... at some check since the boot
+  uint32_t unnamed_since_[kBusCount] = {};  // tick of the last drop
   uint32_t ticks_ = 0;
   uint32_t next_tick_us_ = 0;
   uint16_t seq_ = 0;

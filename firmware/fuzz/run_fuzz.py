@@ -125,6 +125,14 @@ def board_ops() -> dict[str, int]:
     return {name: code for code, name in enumerate(names) if name != "Count"}
 
 
+def fake_bus_ids() -> list[int]:
+    """The servo ids on fuzz_board's fake bus, read from its `kBusIds`."""
+    source = BOARD_HARNESS.read_text()
+    found = re.search(r"kBusIds\[\]\s*=\s*\{([^}]*)\}", source)
+    assert found is not None, "kBusIds not found in the harness"
+    return [int(x) for x in found.group(1).split(",")]
+
+
 class BoardScript:
     """fuzz_board's operations as bytes (the opcodes read from the harness)."""
 
@@ -224,7 +232,32 @@ def board_seeds(good: list[dict], rejects: dict) -> list[bytes]:
         wire = bytes.fromhex(reject["wire"])
         if reject["receiver"] == "board" and len(wire) < 256:
             seeds.append(head + script.raw_bytes(wire) + script.ticks(2))
+    seeds.append(head + dropped_while_away(good, script, torque_on))
     return seeds
+
+
+def dropped_while_away(good: list[dict], script: BoardScript, torque_on: bytes) -> bytes:
+    """On the arm: wrist_yaw (joint 2, servo 12) on, servo 12 away through its torque off,
+    then a JOINT_CONFIG that moves the joint to servo 20, and servo 12 back: the board owes
+    it a torque off although the table no longer names it."""
+    codec = default_codec()
+    joint, servo_id, spare_id = 2, 12, 20
+    # A servo operation's k from 128 picks the fake bus's servo k % (its servo count).
+    ids = fake_bus_ids()
+    by_bus_index = 128 + (ids.index(servo_id) - 128) % len(ids)
+    off_cls = codec.messages["set_torque"]
+    off_fields = {"joint_mask": 1 << joint, "enable": False}
+    off = codec.encode_payload(codec.from_plain(off_cls, off_fields))
+    wrist = next(v for v in good if v["name"] == "joint_config_wrist")
+    motors = [dict(wrist["fields"]["motors"][0], servo_id=spare_id)]
+    config_cls = codec.messages["joint_config"]
+    config = codec.from_plain(config_cls, dict(wrist["fields"], joint=joint, motors=motors))
+    return (
+        torque_on + script.ticks(2) + script.servo(by_bus_index, deaf=True)
+        + script.payload(off_cls.SPEC.id, off) + script.ticks(2)
+        + script.payload(config_cls.SPEC.id, codec.encode_payload(config))
+        + script.ticks(2) + script.servo(by_bus_index) + script.ticks(8)
+    )  # fmt: skip
 
 
 def _last_joint(vector: dict, role: str, script: BoardScript) -> bytes:
