@@ -1,6 +1,9 @@
 // Board application: a powered joint is watched - stall, tracking and position limits.
 #include <doctest.h>
 
+#include <functional>
+#include <vector>
+
 #include "fakes.hpp"
 
 using namespace aha;
@@ -123,6 +126,13 @@ int drive_until_fault(Rig& rig, int pwm, int limit, Move move) {
   return k;
 }
 
+// Moves the fake encoders of `ids` 3 counts from 2048 and back, every 60 ticks (0.9 s).
+std::function<void(int)> wiggle(Rig& rig, std::vector<int> ids) {
+  return [&rig, ids](int k) {
+    for (int id : ids) rig.bus[id].set_position((k / 60) % 2 == 0 ? 2048 : 2051);
+  };
+}
+
 int drive_stall_ticks(Rig& rig) {
   const float s = static_cast<float>(elbow_config(rig).stall_ms) * 1.0e-3f * app::kDriveStallFactor;
   return static_cast<int>(s / 0.015f + 0.5f);
@@ -154,11 +164,7 @@ TEST_CASE("watches: a drive that moves, or pushes below stall_pwm, goes on") {
   rig.ticks(1);
   const int stall = drive_stall_ticks(rig);
   // Every motor's encoder moves 3 counts (and back) now and then, well within its time.
-  const auto wiggle = [&rig](int k) {
-    const int q = (k / 60) % 2 == 0 ? 0 : 3;
-    rig.bus.set_joint({8, 9, 10, 11}, q, true);
-  };
-  CHECK(drive_until_fault(rig, 800, 3 * stall, wiggle) == 3 * stall);
+  CHECK(drive_until_fault(rig, 800, 3 * stall, wiggle(rig, {8, 9, 10, 11})) == 3 * stall);
   CHECK(b.joint_fault(kElbow) == 0);
   // Below the effort bound nothing counts, however long.
   CHECK(drive_until_fault(rig, 299, 3 * stall, [](int) {}) == 3 * stall);
@@ -171,12 +177,7 @@ TEST_CASE("watches: a drive's motor is watched by its own encoder") {
   rig.ticks(1);
   const int stall = drive_stall_ticks(rig);
   // Servos 8 and 10 turn, 9 and 11 stand still at the same duty: those two stall.
-  const auto half = [&rig](int k) {
-    const int q = (k / 60) % 2 == 0 ? 2048 : 2052;
-    rig.bus[8].set_position(q);
-    rig.bus[10].set_position(q);
-  };
-  const int ran = drive_until_fault(rig, 500, 2 * stall, half);
+  const int ran = drive_until_fault(rig, 500, 2 * stall, wiggle(rig, {8, 10}));
   CHECK((b.joint_fault(kElbow) & jf::kStall) != 0);
   CHECK(ran <= stall + 2);
 }
