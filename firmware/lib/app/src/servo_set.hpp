@@ -61,7 +61,6 @@ class ServoSet {
   // not confirm one more PWM 0 and torque off with read-back then): torque off goes out to
   // them with every tick's writes until a table takes them again or the board resets.
   uint8_t released_count() const { return released_n_; }
-  uint8_t released_id(uint8_t k) const { return released_[k]; }
 
   // One SYNC_READ of every present servo's position; logs servos dropping out and back.
   void read_positions();
