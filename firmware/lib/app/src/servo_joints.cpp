@@ -16,8 +16,6 @@ namespace {
 using proto::JointMode;
 using proto::LogLevel;
 
-// |q_r - q| below this (servo frame) counts as at target: 3 encoder counts.
-constexpr float kAtTargetRad = static_cast<float>(proto::kAtTargetCounts) / kCountsPerRad;
 // Servo error bits that fault a joint. An angle-sensor error also voids the reading.
 constexpr uint8_t kFaultErrorBits =
     static_cast<uint8_t>(servo::err::kVoltage | servo::err::kAngleSensor |
@@ -263,7 +261,12 @@ void ServoJoints::step_joint(uint8_t j, uint32_t now_us) {
   check_motion(j, t);
   if (!drive_.driving(j)) return;
   const char* why = drive_.stop_reason(j, s, n, estop_, now_us, t, table_.joints[j].cfg);
-  if (why != nullptr) stop_drive(j, why);
+  if (why != nullptr) return stop_drive(j, why);
+  // A stall is a fault (it blocks the next drive and the closed loop until CLEAR_FAULT).
+  if (drive_.stalled(j, s, n, static_cast<float>(period_us_) * 1.0e-6f)) {
+    raise_fault(j, jf::kStall, "drive: a motor at high PWM without motion for too long (against "
+                "a stop, or against the other motors)", 0);
+  }
 }
 
 void ServoJoints::check_motion(uint8_t j, const control::JointTelemetry& t) {
@@ -381,7 +384,9 @@ void ServoJoints::report(proto::Telemetry& m) const {
     if (on) st |= js::kTorqueOn;
     if (drive_.driving(j)) st |= js::kDriving;
     if (running && !c.trajectory().done()) st |= js::kMoving;
-    if (running && t.valid && fabsf(t.q_target - t.q) <= kAtTargetRad) st |= js::kAtTarget;
+    // |q_r - q| in the servo frame, within the band of the joint's kind.
+    const float band = static_cast<float>(at_target_counts(cfg)) / kCountsPerRad;
+    if (running && t.valid && fabsf(t.q_target - t.q) <= band) st |= js::kAtTarget;
     if (on && limited_[j]) st |= js::kLimited;
     if (running && pwm) {
       bool sat = t.saturated;
