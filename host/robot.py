@@ -267,6 +267,7 @@ class Robot:
         self._description = description
         self._arms: dict[str, ArmKinematics] = {}
         self._base_running = False
+        self._base_loop = False  # the base's loop runs on the timeline (never stopped twice)
         self._enabled_here = False  # __exit__ parks only a robot this object enabled
         self._cancel = threading.Event()  # set by estop(): a stream in progress stops
 
@@ -699,9 +700,13 @@ class Robot:
         enables it and starts its loop. With `seconds`: for that long, then a controlled
         stop until the wheels are still. Returns the odometry."""
         base = self._need_base()
+        if not self._base_loop:
+            # The loop first: on a fast simulated clock it feeds the watchdogs while
+            # enable() waits, and from enable()'s return on, with no gap.
+            self.timeline.run_base(base)
+            self._base_loop = True
         if not self._base_running:
             base.enable()
-            self.timeline.run_base(base)
             self._base_running = True
         base.drive(v, w)
         if seconds is not None:

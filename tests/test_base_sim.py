@@ -94,6 +94,30 @@ def test_watchdog_trips_when_the_host_stops_feeding_it(rig) -> None:
     assert all(a.state == AxisState.CLOSED_LOOP_CONTROL for a in axes)
 
 
+def test_the_loop_feeds_an_armed_axis_while_enable_waits() -> None:
+    """On a fast simulated clock the thread waiting in enable() may not run for longer
+    than the watchdog's timeout; the loop, running meanwhile, keeps the armed axes fed."""
+    channel = f"test-base-{next(_channels)}"
+    sim = SimWheeledBase.on_virtual_bus(channel)
+    starved_s = 2.5 * sim.left_axis.params.watchdog_timeout_s
+    base: Base
+
+    def starved_sleep(_: float) -> None:  # the waiting thread sleeps long, the loop runs
+        for _ in range(round(starved_s / base.config.period_s)):
+            sim.advance(base.config.period_s)
+            base.tick()
+
+    base = Base(open_bus("virtual", channel), clock=sim.clock, sleep=starved_sleep)
+    try:
+        base.enable()
+        axes = (sim.left_axis, sim.right_axis)
+        assert all(a.state == AxisState.CLOSED_LOOP_CONTROL for a in axes)
+        assert all(a.error == AxisError.NONE for a in axes)
+    finally:
+        base.close()
+        sim.close()
+
+
 @pytest.mark.parametrize(("rate_hz", "trips"), [(2.5, False), (1.5, True)])
 def test_a_slow_host_loop_trips_the_watchdog(rate_hz: float, trips: bool) -> None:
     with lockstep(BaseConfig(rate_hz=rate_hz, feedback_timeout_s=2.0)) as (base, sim):

@@ -133,6 +133,7 @@ class Base:
         self._integrated_to: float | None = None  # setpoints integrated up to this time
         self._enabled = False
         self._estopped = False
+        self._arming = False  # enable() waiting for closed loop: tick() feeds the watchdogs
         self._fault: str | None = None
         self._thread: threading.Thread | None = None
         self._stop_thread = threading.Event()
@@ -156,6 +157,7 @@ class Base:
         with self._lock:
             self._estopped = False
             self._fault = None
+            self._arming = True
             for node in self.nodes:
                 self.odrive.clear_errors(node)
                 if c.mode is DriveMode.POSITION:
@@ -174,6 +176,9 @@ class Base:
         except AhaError:
             self.disable()  # an axis that did arm is not left armed alone
             raise
+        finally:
+            with self._lock:
+                self._arming = False
         with self._lock:
             self._setpoints = {node: self._axis(node).pos_turns or 0.0 for node in self.nodes}
             self._target = (0.0, 0.0)
@@ -266,6 +271,9 @@ class Base:
                 self._odometry.update(self.config.left_sign * left.pos_turns,
                                       self.config.right_sign * right.pos_turns)
             if not self._enabled:
+                if self._arming:  # an axis already armed must not time out before enable()
+                    for node in self.nodes:  # returns: any frame to a node feeds its watchdog
+                        self.odrive.request(node, cs.Command.GET_ENCODER_ESTIMATES)
                 return
             problem = self._check(now)
             if problem:
