@@ -16,11 +16,12 @@ from .. import servo_tool
 from ..defaults import DEFAULT_BAUD, DEFAULT_TIMEOUT_S
 from ..errors import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, EXIT_SCHEMA, EXIT_USAGE, AhaError
 from . import bench, calibrate, config, drive, info, kinematics, motion, record, robot, sim, teleop
+from . import dataset as dataset_commands
 from .common import ALL_COMMANDS, EPILOG, Commands, Handler, Parser, command_in
 
 COMMAND_MODULES = (
     info, motion, config, record, sim, bench, calibrate, servo_tool, drive, kinematics, robot,
-    teleop,
+    teleop, dataset_commands,
 )
 
 

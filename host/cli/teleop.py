@@ -10,6 +10,7 @@ of image files, the simulated accuracy bench, and the mapping of handle motion t
     aha teleop synth --seconds 4 --out circle.csv
     aha teleop replay circle.csv --precise
     aha teleop live --camera 0 --intrinsics camera.toml
+    aha teleop record --task "wave" --episodes 2 --episode-s 4 --out data/wave --sim
 """
 
 from __future__ import annotations
@@ -343,6 +344,10 @@ def register(commands: Commands) -> None:
     p.add_argument("--left-first-id", type=TAG_ID, default=17,
                    help="first tag id of the left hand's handle (17)")  # fmt: skip
     _mapping_options(p)
+    from .dataset import add_record_action, cmd_record
+
+    add_record_action(action("record", "record teleoperated episodes as a LeRobot dataset",
+                             cmd_record))  # fmt: skip
 
 
 def _usage(parser: argparse.ArgumentParser) -> int:

@@ -34,6 +34,8 @@ class PedalState:
     dead_man: bool = False  # held: motion allowed
     estop: bool = False
     precise_pressed: bool = False  # the precise-mode key (a press toggles it)
+    record_pressed: bool = False  # recording: a press ends the episode (aharobot.dataset)
+    discard_pressed: bool = False  # recording: a press discards the episode and re-records it
 
 
 def dead_zone(value: float, zone: float = DEAD_ZONE) -> float:
@@ -87,19 +89,22 @@ class PedalSource(Protocol):
 
 
 def parse_pedal_line(line: str) -> PedalState:
-    """A device line "AXIS0 AXIS1 MODE DEADMAN ESTOP": two numbers in [-1, 1], three 0/1.
-    A malformed line is a ValueError (the device is untrusted; the caller holds)."""
+    """A device line "AXIS0 AXIS1 MODE DEADMAN ESTOP [RECORD DISCARD]": two numbers in
+    [-1, 1], then 0/1 flags (the two recording buttons are optional). A malformed line is
+    a ValueError (the device is untrusted; the caller holds)."""
     fields = line.split()
-    if len(fields) != 5:
-        raise ValueError(f"pedal line {line!r}: expected 5 fields")
+    if len(fields) not in (5, 7):
+        raise ValueError(f"pedal line {line!r}: expected 5 fields (or 7 with the recording "
+                         "buttons)")
     a0, a1 = float(fields[0]), float(fields[1])
     if not (-1.0 <= a0 <= 1.0 and -1.0 <= a1 <= 1.0):
         raise ValueError(f"pedal line {line!r}: axes must lie in [-1, 1]")
     flags = fields[2:]
     if any(f not in ("0", "1") for f in flags):
-        raise ValueError(f"pedal line {line!r}: MODE DEADMAN ESTOP must be 0 or 1")
-    mode, dead_man, estop = (f == "1" for f in flags)
-    return PedalState((a0, a1), mode, dead_man, estop)
+        raise ValueError(f"pedal line {line!r}: MODE DEADMAN ESTOP RECORD DISCARD must be 0 or 1")
+    mode, dead_man, estop, record, discard = (f == "1" for f in [*flags, "0", "0"][:5])
+    return PedalState((a0, a1), mode, dead_man, estop, record_pressed=record,
+                      discard_pressed=discard)
 
 
 class LinePedals:
@@ -121,12 +126,15 @@ class LinePedals:
 
 
 # The keyboard: w/s axis 0, a/d axis 1 (d = +), tab the mode pedal, p precise mode, space
-# the dead-man, escape or x the e-stop (latched by the session).
+# the dead-man, escape or x the e-stop (latched by the session); while recording, enter
+# ends the episode and backspace discards it and records it again.
 KEY_AXES = {"w": (0, 1.0), "s": (0, -1.0), "d": (1, 1.0), "a": (1, -1.0)}
 KEY_MODE = "tab"
 KEY_PRECISE = "p"
 KEY_DEAD_MAN = "space"
 KEYS_ESTOP = ("escape", "x")
+KEY_RECORD = "enter"
+KEY_DISCARD = "backspace"
 
 
 @dataclass(frozen=True)
@@ -163,4 +171,5 @@ class KeyboardPedals:
             axes[axis] += value
         return PedalState((max(-1.0, min(1.0, axes[0])), max(-1.0, min(1.0, axes[1]))),
                           KEY_MODE in held, KEY_DEAD_MAN in held, self._estop,
-                          KEY_PRECISE in held)  # fmt: skip
+                          KEY_PRECISE in held, KEY_RECORD in held,
+                          KEY_DISCARD in held)  # fmt: skip
