@@ -1,18 +1,21 @@
-"""What drives the robot while recording: a handle trajectory (recorded, or written by
-`aha teleop synth`) played through the teleop session onto the robot's arms, looped in
-time; the recording buttons from the keyboard or a pedal device on top.
+"""What drives the robot while recording: the handles' poses, from a trajectory (recorded,
+or written by `aha teleop synth`; looped in time) or tracked live in a webcam's frames,
+through the teleop session onto the robot's arms; the pedals and the recording buttons
+from the trajectory, a pedal device or the keyboard.
 """
 
 from __future__ import annotations
 
 import bisect
 from dataclasses import replace
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..teleop.pedals import PedalSource, PedalState
 
 if TYPE_CHECKING:
     from ..robot import Robot
+    from ..teleop.mapping import HandleLike
     from ..teleop.session import TeleopSession
     from ..teleop.trajectory import Frame
 
@@ -34,15 +37,14 @@ def merge_buttons(pedals: PedalState, buttons: PedalState) -> PedalState:
                    discard_pressed=pedals.discard_pressed or buttons.discard_pressed)
 
 
-class ScriptedPilot:
-    """Trajectory frames at time t (looped over the trajectory's duration) through the
-    session; `buttons` (keyboard or pedals) adds the recording buttons and the e-stop."""
+class TrajectoryHandles:
+    """Handle poses and pedals of trajectory frames at time t, looped over the
+    trajectory's duration; `buttons` (keyboard or pedals) adds the recording buttons and
+    the e-stop."""
 
-    def __init__(self, session: TeleopSession, frames: list[Frame],
-                 buttons: PedalSource | None = None) -> None:
+    def __init__(self, frames: list[Frame], buttons: PedalSource | None = None) -> None:
         if not frames:
             raise ValueError("a trajectory of no frames")
-        self.session = session
         self.frames = frames
         self.times = [f.t - frames[0].t for f in frames]
         gap = self.times[1] - self.times[0] if len(frames) > 1 else 1.0
@@ -52,12 +54,68 @@ class ScriptedPilot:
     def frame(self, t: float) -> Frame:
         return self.frames[max(0, bisect.bisect_right(self.times, t % self.duration) - 1)]
 
-    def __call__(self, t: float) -> PedalState:
+    def at(self, t: float) -> tuple[dict[str, HandleLike | None], PedalState]:
         frame = self.frame(t)
         pedals = frame.pedals
         if self.buttons is not None:
             pedals = merge_buttons(pedals, self.buttons.read(t))
-        self.session.step(t, frame.handles, pedals)
+        return dict(frame.handles), pedals
+
+    def close(self) -> None:
+        close = getattr(self.buttons, "close", None)
+        if close is not None:
+            close()
+
+
+class LiveHandles:
+    """Both handles tracked in a webcam's newest frame (its own thread reads the camera);
+    the pedals from `pedals` (a device or the keyboard), or the dead-man held."""
+
+    def __init__(self, camera: int | str, intrinsics: str | Path, handle: str = "handle26",
+                 left_first_id: int = 17, pedals: PedalSource | None = None) -> None:
+        from ..cameras import Webcam
+        from ..teleop.camera import load_camera
+        from ..teleop.geometry import load_handle
+        from ..teleop.tracker import HandleTracker
+        from .frames import CameraPump
+
+        lens = load_camera(Path(intrinsics))
+        self.trackers = {"right": HandleTracker(load_handle(handle), lens),
+                         "left": HandleTracker(load_handle(handle, left_first_id), lens)}
+        self.pump = CameraPump(Webcam(camera, "handles", lens.width, lens.height))
+        self.pedals = pedals
+        self._last = -1
+        self._poses: dict[str, HandleLike | None] = dict.fromkeys(self.trackers)
+
+    def at(self, t: float) -> tuple[dict[str, HandleLike | None], PedalState]:
+        import cv2
+
+        pedals = self.pedals.read(t) if self.pedals is not None else PedalState(dead_man=True)
+        frame = self.pump.latest()
+        if frame.number != self._last:  # a new image (else the poses of the last one)
+            self._last = frame.number
+            grey = cv2.cvtColor(frame.image, cv2.COLOR_RGB2GRAY)
+            self._poses = {side: tr.update(grey, t) for side, tr in self.trackers.items()}
+        return dict(self._poses), pedals
+
+    def close(self) -> None:
+        self.pump.close()
+        close = getattr(self.pedals, "close", None)
+        if close is not None:
+            close()
+
+
+class Pilot:
+    """One teleop step at time t: the source's handles and pedals through the session
+    (a `recorder.Teleop`)."""
+
+    def __init__(self, session: TeleopSession, source: TrajectoryHandles | LiveHandles) -> None:
+        self.session = session
+        self.source = source
+
+    def __call__(self, t: float) -> PedalState:
+        handles, pedals = self.source.at(t)
+        self.session.step(t, handles, pedals)
         return pedals
 
 

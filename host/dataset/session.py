@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .pilot import ScriptedPilot, teleop_session
+from .pilot import Pilot, TrajectoryHandles, teleop_session
 from .recorder import Recorder, RecordResult, RecordSettings
 from .robot_io import RecordingArms, RobotIO
 from .writer import DEFAULT_VCODEC, DatasetWriter, WriterStats, dataset_features, require_lerobot
@@ -85,14 +85,17 @@ def record(robot: Robot, out: str | Path, settings: RecordSettings, handles: lis
            say: Callable[[str], None] = lambda text: None) -> Recording:
     """Teleoperate `robot` from the handle trajectory `handles` and record
     `settings.episodes` episodes as a LeRobot dataset at `out` (a new folder). The robot
-    must be enabled."""
+    must be enabled; its arms are first moved to the working pose in front of it."""
     require_lerobot()
-    from ..teleop.robot_arms import RobotArms
+    from ..teleop.robot_arms import RobotArms, working_pose
 
+    say("both arms to the working pose in front of the robot")
+    robot.move(working_pose(robot))  # where the mapping starts
     io = open_io(robot, settings.fps, cameras, camera_size)
     try:
         arms = RobotArms(robot)
-        pilot = ScriptedPilot(teleop_session(RecordingArms(arms, io), robot), handles, buttons)
+        session = teleop_session(RecordingArms(arms, io), robot)
+        pilot = Pilot(session, TrajectoryHandles(handles, buttons))
         features = dataset_features(io.state_names, io.action_names, io.cameras.shapes,
                                     options.use_videos)  # fmt: skip
         writer = DatasetWriter(Path(out), settings.fps, features, repo_id=options.repo_id,
