@@ -121,7 +121,7 @@ class Recorder:
     def __init__(self, io: RobotIO, writer: DatasetWriter, settings: RecordSettings,
                  teleop: Teleop, commanded: Callable[[], Mapping[str, float]] | None = None,
                  say: Callable[[str], None] = lambda text: None) -> None:
-        from lerobot.datasets.utils import build_dataset_frame
+        from .lerobot_api import feature_helpers
 
         self.io = io
         self.writer = writer
@@ -129,7 +129,7 @@ class Recorder:
         self.teleop = teleop
         self.commanded = commanded  # the targets sent (default: those sent through io.send)
         self.say = say
-        self._frame = build_dataset_frame
+        self._frame = feature_helpers()[1]  # LeRobot's build_dataset_frame
         self._last_image: dict[str, int] = {}
 
     def _add_frame(self, state: dict[str, float], frames: dict, timing: LoopTiming) -> None:

@@ -44,8 +44,9 @@ def dataset_features(state_names: list[str], action_names: list[str],
                      use_videos: bool = True) -> dict[str, dict]:
     """The dataset's features as LeRobot builds them from a robot's hardware features
     (`hw_to_dataset_features`): observation.state, action, observation.images.<camera>."""
-    from lerobot.datasets.utils import hw_to_dataset_features
+    from .lerobot_api import feature_helpers
 
+    hw_to_dataset_features, _ = feature_helpers()
     observation: dict[str, Any] = {name: float for name in state_names}
     observation.update(camera_shapes)
     features = hw_to_dataset_features(observation, "observation", use_videos)
@@ -59,7 +60,8 @@ class WriterStats:
     frames: int = 0  # added to the dataset
     saved: list[int] = field(default_factory=list)  # episode index of each saved episode
     discarded: int = 0
-    save_s: list[float] = field(default_factory=list)  # wall time of each save_episode
+    # (start, end) monotonic times of each save_episode (its parquet and videos)
+    save_windows: list[tuple[float, float]] = field(default_factory=list)
     backlog_max: int = 0  # most frames waiting in the queue at once
 
 
@@ -73,7 +75,8 @@ class DatasetWriter:
                  on_saved: Callable[[int, int], None] | None = None) -> None:
         require_lerobot()
         import datasets
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        from .lerobot_api import create_dataset
 
         datasets.disable_progress_bars()  # the recorder prints its own progress lines
 
@@ -81,8 +84,8 @@ class DatasetWriter:
         if root.exists() and any(root.iterdir()):
             raise UsageError(f"{root} exists and is not empty: give a new folder")
         cameras = sum(1 for f in features.values() if f["dtype"] in ("video", "image"))
-        self.dataset = LeRobotDataset.create(
-            repo_id or f"local/{root.name}", fps, features, root=root, robot_type=ROBOT_TYPE,
+        self.dataset = create_dataset(
+            repo_id or f"local/{root.name}", fps, features, root, robot_type=ROBOT_TYPE,
             use_videos=use_videos, image_writer_threads=image_writer_threads * cameras,
             vcodec=vcodec, streaming_encoding=streaming_encoding)
         self.stats = WriterStats()
@@ -132,7 +135,7 @@ class DatasetWriter:
                     start = time.monotonic()
                     index = self.dataset.num_episodes
                     self.dataset.save_episode()
-                    self.stats.save_s.append(time.monotonic() - start)
+                    self.stats.save_windows.append((start, time.monotonic()))
                     self.stats.saved.append(index)
                     if self.on_saved is not None:
                         self.on_saved(index, pending)
