@@ -25,6 +25,7 @@ from conftest import need, need_sil_library
 PLUGINS = ("lerobot_robot_aharobot", "lerobot_teleoperator_robopilot")
 FPS = 30
 EPISODE_S = 1.5
+EPISODES = 2  # the second after the first one's save, during which nothing is streamed
 CAMERAS = ("head", "left_wrist", "right_wrist")
 
 
@@ -85,7 +86,7 @@ def test_lerobot_record_drives_the_simulated_robot(tmp_path: Path, circle: Path)
          "--robot.camera_width=96", "--robot.camera_height=72",
          "--teleop.type=robopilot", f"--teleop.trajectory={circle}",
          "--dataset.repo_id=local/recorded", f"--dataset.root={root}",
-         "--dataset.single_task=trace a circle", "--dataset.num_episodes=1",
+         "--dataset.single_task=trace a circle", f"--dataset.num_episodes={EPISODES}",
          f"--dataset.episode_time_s={EPISODE_S}", "--dataset.reset_time_s=0",
          f"--dataset.fps={FPS}", "--dataset.push_to_hub=false", "--play_sounds=false"],
         capture_output=True, text=True, timeout=600, env=offline_env(tmp_path), check=False)
@@ -98,9 +99,9 @@ def test_lerobot_record_drives_the_simulated_robot(tmp_path: Path, circle: Path)
     assert features["observation.state"]["names"] == states
     assert features["action"]["names"] == actions
     assert {f"observation.images.{c}" for c in CAMERAS} <= set(features)
-    assert dataset.meta.robot_type == "aharobot" and dataset.meta.total_episodes == 1
-    # the loop runs at up to FPS for EPISODE_S: most of those frames, not one
-    assert 0.5 * EPISODE_S * FPS <= dataset.meta.total_frames <= EPISODE_S * FPS + 1
+    assert dataset.meta.robot_type == "aharobot" and dataset.meta.total_episodes == EPISODES
+    for k in range(EPISODES):  # the loop runs at up to FPS for EPISODE_S: most of those frames
+        assert 0.5 * EPISODE_S * FPS <= dataset.meta.episodes[k]["length"] <= EPISODE_S * FPS + 1
     data = dataset.hf_dataset.with_format("numpy")
     shoulder = data["action"][:, actions.index("right.shoulder")]
     assert float(shoulder.max() - shoulder.min()) > 0.005  # the handle circle moved the arm
