@@ -16,6 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from aharobot.dataset.robot_io import described_names
 from aharobot.dataset.writer import lerobot_missing
@@ -103,7 +104,7 @@ def test_lerobot_record_drives_the_simulated_robot(tmp_path: Path, circle: Path)
     for k in range(EPISODES):  # the loop runs at up to FPS for EPISODE_S: most of those frames
         assert 0.5 * EPISODE_S * FPS <= dataset.meta.episodes[k]["length"] <= EPISODE_S * FPS + 1
     data = dataset.hf_dataset.with_format("numpy")
-    shoulder = data["action"][:, actions.index("right.shoulder")]
+    shoulder = np.asarray(data["action"])[:, actions.index("right.shoulder")]
     assert float(shoulder.max() - shoulder.min()) > 0.005  # the handle circle moved the arm
 
 

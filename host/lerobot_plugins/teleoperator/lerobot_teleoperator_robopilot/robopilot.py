@@ -71,7 +71,7 @@ class RoboPilot(Teleoperator):
 
     @property
     def is_connected(self) -> bool:
-        return self._session is not None
+        return self._source is not None
 
     @property
     def is_calibrated(self) -> bool:
@@ -84,13 +84,23 @@ class RoboPilot(Teleoperator):
         pass
 
     def connect(self, calibrate: bool = True) -> None:
+        """Open the handles' source; bind to the AhaRobot now if it is connected already
+        (lerobot-record connects the robot first), else at the first action
+        (lerobot-teleoperate connects the teleoperator first)."""
+        from lerobot_robot_aharobot.aharobot import CONNECTED
+
+        self._source = self._open_source()
+        if CONNECTED:
+            self._bind()
+
+    def _bind(self) -> None:
         from aharobot.dataset.pilot import teleop_session
         from aharobot.teleop.robot_arms import RobotArms, working_pose
         from lerobot_robot_aharobot.aharobot import CONNECTED
 
         if not CONNECTED:
             raise ConnectionError("RoboPilot drives an AhaRobot in this process: connect "
-                                  "one first (--robot.type=aharobot)")  # fmt: skip
+                                  "one (--robot.type=aharobot)")  # fmt: skip
         driven = CONNECTED[-1]
         robot = driven.robot
         self.action_names = list(driven.action_names)
@@ -99,7 +109,6 @@ class RoboPilot(Teleoperator):
         self._robot.targets.update(robot.positions(self.joints))
         self._session = teleop_session(RobotArms(self._robot), robot)
         self._session.pedals.precise = self.config.precise
-        self._source = self._open_source()
         self._start = time.monotonic()
 
     def _open_source(self) -> Any:
@@ -120,8 +129,11 @@ class RoboPilot(Teleoperator):
         return LiveHandles(c.camera, c.intrinsics, c.handle, c.left_first_id, pedals)
 
     def get_action(self) -> dict[str, float]:
-        if self._session is None or self._robot is None:
+        if self._source is None:
             raise ConnectionError("RoboPilot is not connected")
+        if self._session is None:
+            self._bind()
+        assert self._robot is not None
         t = time.monotonic() - self._start
         handles, pedals = self._source.at(t)
         self._session.step(t, handles, pedals)
