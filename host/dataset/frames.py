@@ -1,6 +1,8 @@
 """Camera frames for the record loop without waiting: one thread per camera reads it
 (a webcam's next frame, or a rendered view of the simulated robot) and keeps the newest,
-so a slow camera makes frames repeat instead of making the loop late.
+so a slow camera makes frames repeat instead of making the loop late. A camera that
+answers at once (a rendered view) is read once per frame period, not as fast as it goes:
+its thread would otherwise take the interpreter from the loop all the time.
 """
 
 from __future__ import annotations
@@ -25,10 +27,12 @@ class Frame:
 
 
 class CameraPump:
-    """Reads one camera in its own thread; `latest()` is the newest frame."""
+    """Reads one camera in its own thread, at most once per `period_s` (0: as fast as it
+    delivers); `latest()` is the newest frame."""
 
-    def __init__(self, source: FrameSource) -> None:
+    def __init__(self, source: FrameSource, period_s: float = 0.0) -> None:
         self.source = source
+        self.period_s = period_s
         self.error: BaseException | None = None
         self._latest: Frame | None = None
         self._first = threading.Event()
@@ -39,7 +43,13 @@ class CameraPump:
 
     def _run(self) -> None:
         count = 0
+        due = time.monotonic()
         while not self._stop.is_set():
+            if self.period_s > 0:
+                delay = due - time.monotonic()
+                if delay > 0 and self._stop.wait(delay):
+                    return
+                due = max(due, time.monotonic()) + self.period_s  # no catching up
             try:
                 image = self.source.read()
             except Exception as exc:  # handed to the loop through `latest()`
@@ -68,15 +78,15 @@ class CameraPump:
 class CameraSet:
     """Every camera of a recording, each behind its pump."""
 
-    def __init__(self, sources: Mapping[str, FrameSource]) -> None:
+    def __init__(self, sources: Mapping[str, FrameSource], period_s: float = 0.0) -> None:
         self.pumps: dict[str, CameraPump] = {}
-        self.add(sources)
+        self.add(sources, period_s)
 
-    def add(self, sources: Mapping[str, FrameSource]) -> None:
+    def add(self, sources: Mapping[str, FrameSource], period_s: float = 0.0) -> None:
         for name, source in sources.items():
             if name in self.pumps:
                 raise ValueError(f"two cameras named {name!r}")
-            self.pumps[name] = CameraPump(source)
+            self.pumps[name] = CameraPump(source, period_s)
 
     @property
     def shapes(self) -> dict[str, tuple[int, int, int]]:

@@ -49,6 +49,7 @@ class RobotIO:
     def __init__(self, robot: Robot, frame_rate_hz: float,
                  cameras: Mapping[str, FrameSource] | None = None) -> None:
         self.robot = robot
+        self.frame_period_s = 1.0 / frame_rate_hz
         self.joints = joint_names(robot)
         self.has_base = robot.base is not None
         self.state_names = [*self.joints, *(BASE_STATE if self.has_base else ())]
@@ -90,9 +91,10 @@ class RobotIO:
             out.update(zip(BASE_ACTION, twist, strict=True))
         return out
 
-    def add_cameras(self, cameras: Mapping[str, FrameSource]) -> None:
-        """More cameras (e.g. simulated views fed by `telemetry.positions`)."""
-        self.cameras.add(cameras)
+    def add_cameras(self, cameras: Mapping[str, FrameSource], paced: bool = False) -> None:
+        """More cameras (e.g. simulated views fed by `telemetry.positions`); `paced`: read
+        once per frame period (a rendered view answers at once), else as they deliver."""
+        self.cameras.add(cameras, self.frame_period_s if paced else 0.0)
 
     def images(self) -> dict[str, np.ndarray]:
         return {name: frame.image for name, frame in self.cameras.latest().items()}

@@ -71,7 +71,8 @@ def open_io(robot: Robot, fps: int, cameras: Mapping[str, FrameSource] | None = 
         if cameras is not None:
             io.add_cameras(cameras)
         elif robot.sim is not None and camera_size is not None:
-            io.add_cameras(simulated_cameras(robot, io.telemetry.positions, camera_size))
+            io.add_cameras(simulated_cameras(robot, io.telemetry.positions, camera_size),
+                           paced=True)
     except BaseException:
         io.close()
         raise

@@ -2,14 +2,20 @@
 on; one thread adds them (`LeRobotDataset.add_frame`, whose image writer threads store the
 camera images) and saves episodes (`save_episode`: parquet, and the camera videos through
 LeRobot's encoder). So neither the disk nor the video encoding holds up the loop that
-streams targets to the boards.
+streams targets to the boards. On Linux that thread runs WRITER_NICE steps nicer than the
+loop, and so does everything LeRobot starts from it (it creates the dataset: the image
+writer threads, the encoders' threads and processes inherit the niceness), so the CPU
+goes to the control stream first.
 
 Needs the `lerobot` extra (`pip install aharobot[lerobot]`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import queue
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -22,6 +28,17 @@ from ..errors import UsageError
 IMAGE_WRITER_THREADS = 4  # per camera: LeRobot's threads storing frames as images
 ROBOT_TYPE = "aharobot"
 DEFAULT_VCODEC = "libsvtav1"  # LeRobot's default (AV1)
+WRITER_NICE = 10
+
+
+def lower_thread_priority(steps: int) -> None:
+    """This thread `steps` nicer (Linux: niceness is per thread, and threads and processes
+    started from it inherit it); elsewhere nothing."""
+    if sys.platform != "linux":
+        return
+    tid = threading.get_native_id()
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + steps))
 
 
 def lerobot_missing() -> str | None:
@@ -76,24 +93,28 @@ class DatasetWriter:
         require_lerobot()
         import datasets
 
-        from .lerobot_api import create_dataset
-
         datasets.disable_progress_bars()  # the recorder prints its own progress lines
-
         root = Path(root)
         if root.exists() and any(root.iterdir()):
             raise UsageError(f"{root} exists and is not empty: give a new folder")
         cameras = sum(1 for f in features.values() if f["dtype"] in ("video", "image"))
-        self.dataset = create_dataset(
-            repo_id or f"local/{root.name}", fps, features, root, robot_type=ROBOT_TYPE,
-            use_videos=use_videos, image_writer_threads=image_writer_threads * cameras,
-            vcodec=vcodec, streaming_encoding=streaming_encoding)
+        self._create = dict(repo_id=repo_id or f"local/{root.name}", fps=fps, features=features,
+                            root=root, robot_type=ROBOT_TYPE, use_videos=use_videos,
+                            image_writer_threads=image_writer_threads * cameras, vcodec=vcodec,
+                            streaming_encoding=streaming_encoding)  # fmt: skip
+        self.dataset: Any = None
         self.stats = WriterStats()
         self.on_saved = on_saved  # (episode index, frames) after each save
         self.error: BaseException | None = None
         self._queue: queue.Queue[tuple[str, Any]] = queue.Queue()
-        self._thread = threading.Thread(target=self._run, name="dataset-writer", daemon=True)
+        created = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(created,),
+                                        name="dataset-writer", daemon=True)  # fmt: skip
         self._thread.start()
+        created.wait()
+        if self.dataset is None:
+            self._thread.join()
+            raise RuntimeError(f"cannot create the dataset: {self.error}") from self.error
 
     # -- from the record loop (never waits) --------------------------------------------
     def add(self, frame: dict[str, Any]) -> None:
@@ -122,7 +143,17 @@ class DatasetWriter:
         if self.error is not None:
             raise RuntimeError(f"dataset writer failed: {self.error}") from self.error
 
-    def _run(self) -> None:
+    def _run(self, created: threading.Event) -> None:
+        from .lerobot_api import create_dataset
+
+        lower_thread_priority(WRITER_NICE)
+        try:
+            self.dataset = create_dataset(**self._create)
+        except BaseException as exc:
+            self.error = exc
+            return
+        finally:
+            created.set()
         pending = 0  # frames in the episode buffer
         while True:
             kind, item = self._queue.get()
