@@ -26,7 +26,6 @@ import os
 import shutil
 import sys
 import tempfile
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,7 +72,7 @@ def run_config(robot, config: Config, episodes: int, seconds: float, root: Path)
     write = transport.write
 
     def timed_write(data: bytes) -> int:
-        writes.append(time.monotonic())
+        writes.append(robot.timeline.clock())  # the simulator's clock, as the loop's
         return write(data)
 
     trips = watchdog_trips(robot)

@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -77,9 +77,9 @@ class LoopTiming:
     """When each recorded frame started against its slot, and what the loop body took."""
 
     fps: int
-    starts: list[float] = field(default_factory=list)  # monotonic time of each frame
+    starts: list[float] = field(default_factory=list)  # each frame's start, robot's time
     lateness_s: list[float] = field(default_factory=list)  # start minus the slot's time
-    work_s: list[float] = field(default_factory=list)  # the loop body
+    work_s: list[float] = field(default_factory=list)  # the loop body, wall time
     episode_starts: list[int] = field(default_factory=list)  # index in `starts` of each episode
     dropped: int = 0  # slots skipped while recording: the loop was a period late
     repeated_images: int = 0  # camera images that were the previous frame's again
@@ -120,7 +120,8 @@ class Recorder:
 
     def __init__(self, io: RobotIO, writer: DatasetWriter, settings: RecordSettings,
                  teleop: Teleop, commanded: Callable[[], Mapping[str, float]] | None = None,
-                 say: Callable[[str], None] = lambda text: None) -> None:
+                 say: Callable[[str], None] = lambda text: None,
+                 timeline: Any = None) -> None:
         from .lerobot_api import feature_helpers
 
         self.io = io
@@ -129,6 +130,10 @@ class Recorder:
         self.teleop = teleop
         self.commanded = commanded  # the targets sent (default: those sent through io.send)
         self.say = say
+        # the robot's timeline (`Robot.timeline`): the simulator's clock in simulation, so
+        # frames keep their spacing in the robot's time when the machine is busy
+        self.clock: Callable[[], float] = timeline.clock if timeline else time.monotonic
+        self.sleep: Callable[[float], None] = timeline.sleep if timeline else time.sleep
         self._frame = feature_helpers()[1]  # LeRobot's build_dataset_frame
         self._last_image: dict[str, int] = {}
 
@@ -159,14 +164,15 @@ class Recorder:
         waited = 0  # slots since the last episode ended
         if recording:
             self.say(f"episode 1 of {s.episodes}: recording")
-        start = time.monotonic()
+        start = self.clock()
         k = 0
         while result.saved < s.episodes:
             due = start + k * period
-            delay = due - time.monotonic()
+            delay = due - self.clock()
             if delay > 0:
-                time.sleep(delay)
-            began = time.monotonic()
+                self.sleep(delay)
+            began = self.clock()
+            wall = time.monotonic()
             late = int((began - due) // period)
             if late > 0:  # whole periods missed: skip those slots
                 k += late
@@ -190,7 +196,7 @@ class Recorder:
                 self._add_frame(state, images, timing)
                 timing.starts.append(began)
                 timing.lateness_s.append(began - due)
-                timing.work_s.append(time.monotonic() - began)
+                timing.work_s.append(time.monotonic() - wall)
                 frames += 1
                 result.frames += 1
                 if event is Event.DISCARD:

@@ -103,19 +103,20 @@ def replay(io: RobotIO, episode: Episode, *, settle_first: bool = True) -> Repla
     period = 1.0 / episode.fps
     timing = LoopTiming(episode.fps)
     replayed = np.full_like(episode.states, np.nan)
-    start = time.monotonic()
+    timeline = io.robot.timeline  # the simulator's clock in simulation, as when recording
+    start = timeline.clock()
     for k, action in enumerate(episode.actions):
         due = start + k * period
-        delay = due - time.monotonic()
+        delay = due - timeline.clock()
         if delay > 0:
-            time.sleep(delay)
-        began = time.monotonic()
+            timeline.sleep(delay)
+        began, wall = timeline.clock(), time.monotonic()
         state = io.state()
         replayed[k] = [state.get(n, np.nan) for n in episode.state_names]
         io.send(dict(zip(episode.action_names, map(float, action), strict=True)))
         timing.starts.append(began)
         timing.lateness_s.append(began - due)
-        timing.work_s.append(time.monotonic() - began)
+        timing.work_s.append(time.monotonic() - wall)
     if io.has_base:
         io.send({**io.action(), "base.v": 0.0, "base.w": 0.0})
     known = [j for j, n in enumerate(episode.state_names) if n in io.state_names]

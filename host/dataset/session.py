@@ -101,9 +101,11 @@ def record(robot: Robot, out: str | Path, settings: RecordSettings, handles: lis
                                     options.use_videos)  # fmt: skip
         writer = DatasetWriter(Path(out), settings.fps, features, repo_id=options.repo_id,
                                use_videos=options.use_videos, vcodec=options.vcodec,
-                               streaming_encoding=options.streaming_encoding)  # fmt: skip
+                               streaming_encoding=options.streaming_encoding,
+                               clock=robot.timeline.clock)  # fmt: skip
         try:
-            result = Recorder(io, writer, settings, pilot, arms.commanded, say).run()
+            result = Recorder(io, writer, settings, pilot, arms.commanded, say,
+                              robot.timeline).run()
         finally:
             say("finishing the dataset (the last videos)")
             writer.close()

@@ -77,7 +77,7 @@ class WriterStats:
     frames: int = 0  # added to the dataset
     saved: list[int] = field(default_factory=list)  # episode index of each saved episode
     discarded: int = 0
-    # (start, end) monotonic times of each save_episode (its parquet and videos)
+    # (start, end) of each save_episode (its parquet and videos), on the writer's clock
     save_windows: list[tuple[float, float]] = field(default_factory=list)
     backlog_max: int = 0  # most frames waiting in the queue at once
 
@@ -89,7 +89,8 @@ class DatasetWriter:
                  repo_id: str | None = None, use_videos: bool = True,
                  image_writer_threads: int = IMAGE_WRITER_THREADS,
                  vcodec: str = DEFAULT_VCODEC, streaming_encoding: bool = False,
-                 on_saved: Callable[[int, int], None] | None = None) -> None:
+                 on_saved: Callable[[int, int], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         require_lerobot()
         import datasets
 
@@ -105,6 +106,7 @@ class DatasetWriter:
         self.dataset: Any = None
         self.stats = WriterStats()
         self.on_saved = on_saved  # (episode index, frames) after each save
+        self.clock = clock  # of the save windows (the record loop's clock)
         self.error: BaseException | None = None
         self._queue: queue.Queue[tuple[str, Any]] = queue.Queue()
         created = threading.Event()
@@ -163,10 +165,10 @@ class DatasetWriter:
                     self.stats.frames += 1
                     pending += 1
                 elif kind == "save" and pending:
-                    start = time.monotonic()
+                    start = self.clock()
                     index = self.dataset.num_episodes
                     self.dataset.save_episode()
-                    self.stats.save_windows.append((start, time.monotonic()))
+                    self.stats.save_windows.append((start, self.clock()))
                     self.stats.saved.append(index)
                     if self.on_saved is not None:
                         self.on_saved(index, pending)
