@@ -7,13 +7,14 @@ rendered in its own thread) with LeRobot's default path (frames stored as PNG wh
 recording, the videos encoded at each episode's save); the same with LeRobot's streaming
 encoder (frames encoded while recording).
 
-Measured per configuration, over `--episodes` episodes of `--seconds` s: the frame-to-frame
-interval of the loop (mean, standard deviation, largest), each frame's lateness against
-its slot, frames dropped (slots skipped because the loop was a whole period late),
-camera images repeated (the camera thread had no new frame), the same intervals for the
-frames recorded while an episode was being saved (its videos encoded) and the others; and
-the boards' side: the largest gap between two host writes to the right arm board (the
-target stream) and the boards' command watchdog trips.
+Measured per configuration, over `--episodes` episodes of `--seconds` s, on the simulator's
+clock (the robot's time, which the loop is paced on): the frame-to-frame interval of the
+loop (mean, standard deviation, largest), each frame's lateness against its slot, frames
+dropped (slots skipped because the loop was a whole period late), camera images repeated
+(the camera thread had no new frame), the same intervals for the frames recorded while an
+episode was being saved (its videos encoded) and the others; and the boards' side: the
+largest gap between two host writes to the right arm board (the target stream) and the
+boards' command watchdog trips.
 
 Run: python -m aharobot.bench.record_rate [--episodes 2] [--seconds 10] [--out DIR]
 """

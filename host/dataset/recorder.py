@@ -6,6 +6,9 @@ The loop only reads what is already there (the boards' newest TELEMETRY, each ca
 newest frame) and hands each frame to a queue, so the stream to the boards keeps its rate
 while the writer thread stores images and encodes videos. A loop that falls a whole
 period behind skips the missed frames (counted as dropped) instead of bunching them.
+The loop is paced on the robot's timeline (`Robot.timeline`: the monotonic clock on
+hardware, the simulator's clock in simulation), so in simulation the frames keep their
+spacing in the robot's time even when the machine is busy.
 """
 
 from __future__ import annotations

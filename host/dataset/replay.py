@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -63,8 +63,9 @@ def load_episode(root: Path, index: int, repo_id: str | None = None) -> Episode:
                    np.asarray(columns["action"], dtype=float))  # fmt: skip
 
 
-@dataclass(frozen=True)
-class JointError:
+class JointError(NamedTuple):
+    """One state name's error over the episode (rad, m, m/s or rad/s)."""
+
     name: str
     rms: float
     max_abs: float
@@ -72,6 +73,8 @@ class JointError:
 
 @dataclass(frozen=True)
 class ReplayResult:
+    """What was replayed, the state read each frame, the errors and the loop's timing."""
+
     episode: Episode
     replayed: np.ndarray  # (frames, len(state_names)) the state read while replaying
     errors: list[JointError]  # per state name, in the dataset's order

@@ -106,6 +106,9 @@ def record(robot: Robot, out: str | Path, settings: RecordSettings, handles: lis
         try:
             result = Recorder(io, writer, settings, pilot, arms.commanded, say,
                               robot.timeline).run()
+            if not result.stopped:
+                for side in session.mappings:
+                    arms.hold(side)  # end the streams quietly: the arms stay, no watchdog trip
         finally:
             say("finishing the dataset (the last videos)")
             writer.close()

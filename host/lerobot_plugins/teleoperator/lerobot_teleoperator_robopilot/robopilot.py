@@ -54,8 +54,9 @@ class RoboPilot(Teleoperator):
     def __init__(self, config: RoboPilotConfig) -> None:
         super().__init__(config)
         self.config = config
-        self.joints = described_names(load(), False)[1]
-        self.action_names = described_names(load(), True)[1]  # the connected robot's, later
+        # the whole robot's until the connected AhaRobot's are known
+        self.action_names = described_names(load(), True)[1]
+        self.joints = [n for n in self.action_names if n not in ("base.v", "base.w")]
         self._robot: ActionRobot | None = None
         self._session: Any = None
         self._source: Any = None  # handle poses and pedals at time t
