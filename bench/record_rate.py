@@ -109,9 +109,11 @@ def run_config(robot, config: Config, episodes: int, seconds: float, root: Path)
 
 
 def report(rows: list[dict], episodes: int, seconds: float) -> str:
+    load = os.getloadavg()[1]  # over the last 5 minutes: the machine's other work
     lines = [
         f"Simulated robot, {FPS} frames/s, {episodes} episodes of {seconds:g} s each, "
-        f"{os.cpu_count()} CPU cores (shared with other work), LeRobot's libsvtav1 videos.",
+        f"{os.cpu_count()} CPU cores shared with other work (load average {load:.1f} over "
+        "the run's last 5 minutes), LeRobot's libsvtav1 videos.",
         "",
         "| configuration | frame interval mean +- std (max), ms | lateness p95 / max, ms "
         "| dropped | images repeated | while saving: interval mean +- std (max), ms "
