@@ -21,6 +21,7 @@ import pytest
 from aharobot.dataset.recorder import EpisodeButtons, Event, Recorder, RecordSettings
 from aharobot.dataset.robot_io import BASE_ACTION, BASE_STATE
 from aharobot.dataset.writer import lerobot_missing
+from aharobot.errors import EXIT_OK, EXIT_USAGE
 from aharobot.teleop.pedals import PedalState
 from aharobot.units import PRISMATIC, REVOLUTE
 from conftest import need, need_sil_library
@@ -259,3 +260,28 @@ def test_record_refuses_a_folder_in_use(tmp_path: Path) -> None:
     (tmp_path / "old" / "file").write_text("x")
     with pytest.raises(UsageError, match="not empty"):
         DatasetWriter(tmp_path / "old", FPS, {})
+
+
+# -- the commands -------------------------------------------------------------------------
+def test_aha_replay_reports_every_joint(recorded, capsys) -> None:
+    from test_cli_fakeboard import aha
+
+    root, done, *_ = recorded
+    code, out, err = aha(capsys, "replay", str(root), "--episode", "0")
+    assert code == EXIT_OK, err
+    assert f"replayed episode 0: {round(EPISODE_S * FPS)} frames" in out
+    for name in done.state_names:
+        assert f"  {name} " in out
+
+
+def test_the_commands_refuse_bad_input_in_one_line(tmp_path: Path, capsys) -> None:
+    need_lerobot()
+    from test_cli_fakeboard import aha, one_line_error
+
+    code, _, err = aha(capsys, "replay", str(tmp_path), "--episode", "0")
+    assert code == EXIT_USAGE and "not a LeRobot dataset" in one_line_error(err)
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "file").write_text("x")
+    code, _, err = aha(capsys, "teleop", "record", "--task", "t", "--out",
+                       str(tmp_path / "used"), "--sim")  # fmt: skip
+    assert code == EXIT_USAGE and "not empty" in one_line_error(err)
