@@ -249,8 +249,9 @@ function showAge(camera) {
 // -- status --------------------------------------------------------------------------
 function degOrMm(value, kind) {
   if (value === null || value === undefined) return "–";
-  return kind === "prismatic" ? `${(value * 1000).toFixed(1)} mm`
-                              : `${(value * 180 / Math.PI).toFixed(1)}°`;
+  const shown = kind === "prismatic" ? value * 1000 : value * 180 / Math.PI;
+  const text = (Math.abs(shown) < 0.05 ? 0 : shown).toFixed(1);  // no "-0.0"
+  return kind === "prismatic" ? `${text} mm` : `${text}°`;
 }
 
 function cell(row, text, className) {
@@ -278,8 +279,9 @@ function showStatus(s) {
     const row = arms.insertRow();
     const arm = s.arms[side];
     cell(row, side);
-    const tracking = !s.tracker ? "no tracker: holding" : arm ? arm.status : "–";
-    cell(row, arm && arm.note ? `${tracking} (${arm.note})` : tracking);
+    const tracking = !s.tracker ? "no tracker: holding"
+      : !arm ? "–" : arm.note ? `${arm.status} (${arm.note})` : arm.status;
+    cell(row, tracking).dataset.status = arm ? arm.status : "";
     cell(row, `${Math.round(s.grippers[side] * 100)} % closed`, "num");
   }
   showRobot(s);
@@ -295,48 +297,60 @@ function showStatus(s) {
   for (const camera of page.cameras.values()) showAge(camera);
 }
 
+function boardTable(board) {
+  const card = document.createElement("div");
+  card.className = board.estopped ? "board estopped" : "board";
+  card.dataset.board = board.name;
+  card.dataset.estopped = String(board.estopped);
+  const title = document.createElement("h3");
+  title.textContent = `${board.name} `;
+  const flags = document.createElement("span");
+  flags.textContent = board.flags.join(", ") || "ok";
+  title.append(flags);
+  const table = document.createElement("table");
+  const head = table.createTHead().insertRow();
+  for (const name of ["joint", "position", "target", "torque", "faults"]) {
+    const th = document.createElement("th");
+    th.textContent = name;
+    head.append(th);
+  }
+  const body = table.createTBody();
+  for (const joint of board.joints) {
+    const row = body.insertRow();
+    row.id = `joint-${joint.name}`;
+    row.dataset.q = String(joint.q);
+    cell(row, joint.name);
+    cell(row, degOrMm(joint.q, joint.kind), "num");
+    cell(row, degOrMm(joint.target, joint.kind), "num");
+    cell(row, joint.torque ? "on" : "off");
+    cell(row, joint.faults.join(", ") || "–", joint.faults.length ? "fault" : "");
+  }
+  card.append(title, table);
+  return card;
+}
+
 function showRobot(s) {
   const robot = s.robot;
-  const body = $("joints").tBodies[0];
-  body.replaceChildren();
+  const boards = $("boards");
   const state = $("robot-state");
   if (!robot) { state.textContent = "no status yet"; return; }
   const stopped = robot.all_stopped;
   state.textContent = stopped ? "all e-stopped" : robot.any_estopped ? "e-stop" : "running";
   state.className = `tag ${robot.any_estopped ? "stop" : "ok"}`;
   state.dataset.allStopped = String(stopped);
-  for (const board of robot.boards) {
-    const head = body.insertRow();
-    head.className = "board";
-    head.dataset.board = board.name;
-    head.dataset.estopped = String(board.estopped);
-    const td = cell(head, "");
-    td.colSpan = 5;
-    td.innerHTML = `<b></b> ${board.role} &middot; <span></span>`;
-    td.querySelector("b").textContent = board.name;
-    td.querySelector("span").textContent = board.flags.join(", ") || "ok";
-    for (const joint of board.joints) {
-      const row = body.insertRow();
-      row.id = `joint-${joint.name}`;
-      row.dataset.q = String(joint.q);
-      cell(row, joint.name);
-      cell(row, degOrMm(joint.q, joint.kind), "num");
-      cell(row, degOrMm(joint.target, joint.kind), "num");
-      cell(row, joint.torque ? "on" : "off");
-      cell(row, joint.faults.join(", ") || "–", joint.faults.length ? "fault" : "");
-    }
-  }
+  const cards = robot.boards.map(boardTable);
   for (const [name, why] of Object.entries(robot.problems)) {
-    const row = body.insertRow();
-    cell(row, name);
-    const td = cell(row, why, "fault");
-    td.colSpan = 4;
+    const card = document.createElement("div");
+    card.className = "board estopped";
+    card.textContent = `${name}: ${why}`;
+    cards.push(card);
   }
+  boards.replaceChildren(...cards);
   const base = robot.base;
   $("base").textContent = base
-    ? `base: ${base.estopped ? "e-stopped" : base.enabled ? "enabled" : "not enabled"}`
-      + `, ${base.v.toFixed(2)} m/s, ${base.w.toFixed(2)} rad/s, ${base.distance.toFixed(2)} m driven`
-      + (base.fault ? `, fault: ${base.fault}` : "")
+    ? `base ${base.estopped ? "e-stopped" : base.enabled ? "enabled" : "not enabled"}`
+      + ` · ${base.v.toFixed(2)} m/s · ${base.w.toFixed(2)} rad/s · ${base.distance.toFixed(2)} m`
+      + (base.fault ? ` · fault: ${base.fault}` : "")
     : "no base";
   $("base").dataset.distance = base ? String(base.distance) : "";
 }

@@ -1,0 +1,182 @@
+"""The teleoperation page in a real browser (Debian's chromium, headless, driven through
+chromium-driver by selenium) against the simulated robot (`Robot.simulated()`, its
+rendered head and wrist cameras, `RobotArms`), served on a loopback port:
+
+- camera frames arrive and show their age, the round trip is shown;
+- without the token the page's keys are refused and nothing moves; with it, typed into
+  the page, the keys and the pedal buttons drive the simulated gripper and base;
+- the e-stop, from the keyboard and from the button, stops every board and the base;
+  clear (with the token) in between.
+
+One simulated robot and one browser serve the module; the tests run in order."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+from conftest import need_program, need_sil_library
+
+pytest.importorskip("aiohttp")
+pytest.importorskip("cv2")
+webdriver = pytest.importorskip("selenium.webdriver")
+
+from aharobot.cameras import robot_cameras  # noqa: E402
+from aharobot.robot import Robot  # noqa: E402
+from aharobot.teleop.robot_arms import RobotArms  # noqa: E402
+from aharobot.teleop.standin import SIDES  # noqa: E402
+from aharobot.teleop.web.run import page_server  # noqa: E402
+from aharobot.teleop.web.server import NO_TOKEN, BackgroundServer  # noqa: E402
+from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
+from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.common.keys import Keys  # noqa: E402
+
+TOKEN = "browser-test-token"
+CAMERA_SIZE = (160, 120)
+FEED_FPS = 5.0  # the machine is shared: few frames, small ones
+WAIT_S = 20.0  # a first frame, an e-stop seen by every board (a loaded machine is slow)
+
+
+class Rig:
+    def __init__(self, robot: Robot, arms: RobotArms, server: BackgroundServer, driver) -> None:
+        self.robot, self.arms, self.server, self.driver = robot, arms, server, driver
+
+    def js(self, script: str) -> Any:
+        return self.driver.execute_script(f"return {script}")
+
+    def messages(self) -> str:
+        return self.driver.find_element(By.ID, "log").text
+
+    def hold_keys(self, keys: list[str], seconds: float) -> None:
+        actions = ActionChains(self.driver)
+        for key in keys:
+            actions.key_down(key)
+        actions.perform()
+        time.sleep(seconds)
+        actions = ActionChains(self.driver)
+        for key in reversed(keys):
+            actions.key_up(key)
+        actions.perform()
+
+
+def wait_for(what: str, condition: Callable[[], Any], timeout: float = WAIT_S) -> Any:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"not within {timeout} s: {what}")
+
+
+@pytest.fixture(scope="module")
+def rig() -> Iterator[Rig]:
+    chromium = need_program("chromium", "chromium")
+    chromedriver = need_program("chromedriver", "chromium-driver")
+    need_sil_library()
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = chromium
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                 "--window-size=1400,1000", "--no-first-run", "--disable-extensions"):
+        options.add_argument(flag)  # fmt: skip
+    with Robot.simulated(seed=5, speed=1.0) as robot:
+        robot.enable()
+        arms = RobotArms(robot)
+        kinematics = {side: robot.arm(side) for side in SIDES}
+        cameras = robot_cameras(robot, *CAMERA_SIZE)
+        with page_server(robot, arms, kinematics, cameras, TOKEN, fps=FEED_FPS) as server:
+            assert server.host == "127.0.0.1"
+            driver = webdriver.Chrome(options=options, service=Service(chromedriver))
+            try:
+                driver.get(server.url)  # no token: a watcher
+                yield Rig(robot, arms, server, driver)
+            finally:
+                driver.quit()
+
+
+def test_camera_frames_arrive_and_the_latencies_are_shown(rig: Rig) -> None:
+    for name in ("head", "left_wrist", "right_wrist"):
+        wait_for(f"a {name} frame", lambda n=name: rig.js(
+            f"document.getElementById('cam-{n}')?.dataset.frames > 0"))  # fmt: skip
+        width = rig.js(f"document.getElementById('cam-{name}').naturalWidth")
+        assert width == CAMERA_SIZE[0]
+    age_ms = wait_for("a frame's age", lambda: rig.js(
+        "document.getElementById('age-head').dataset.ageMs"))  # fmt: skip
+    assert 0.0 <= float(age_ms) < 5000.0
+    rtt_ms = wait_for("the round trip", lambda: rig.js(
+        "document.getElementById('latency').dataset.rttMs"))  # fmt: skip
+    assert 0.0 < float(rtt_ms) < 2000.0
+    wait_for("the joint table", lambda: rig.driver.find_elements(By.ID, "joint-right.gripper"))
+
+
+def test_without_the_token_keys_are_refused_and_nothing_moves(rig: Rig) -> None:
+    before = rig.robot.positions(["right.gripper"])["right.gripper"]
+    rig.hold_keys([Keys.SPACE, "d"], 1.0)
+    wait_for("the refusal", lambda: NO_TOKEN in rig.messages())
+    assert rig.driver.find_element(By.ID, "pilot").text == "watching"
+    assert "right.gripper" not in rig.arms.commanded()
+    after = rig.robot.positions(["right.gripper"])["right.gripper"]
+    assert abs(after - before) < math.radians(0.5)
+
+
+def test_with_the_token_the_keys_close_the_gripper(rig: Rig) -> None:
+    rig.driver.find_element(By.ID, "token").send_keys(TOKEN)
+    rig.driver.find_element(By.ID, "take").click()
+    wait_for("control", lambda: rig.driver.find_element(By.ID, "pilot").text == "in control")
+    before = rig.robot.positions(["right.gripper"])["right.gripper"]
+    rig.hold_keys([Keys.SPACE, "d"], 1.5)  # dead-man + close, past full closure (1 per s)
+    board, info = rig.robot.joint("right.gripper")
+    closed = board.joint_config(info.name).q_max
+    assert rig.arms.commanded()["right.gripper"] == pytest.approx(closed)
+    wait_for("the gripper closing", lambda: abs(
+        rig.robot.positions(["right.gripper"])["right.gripper"] - before) > math.radians(5))
+    wait_for("the page showing it", lambda: abs(float(rig.js(
+        "document.getElementById('joint-right.gripper').dataset.q")) - before) > math.radians(5))
+    status = rig.driver.find_element(By.ID, "arms").text
+    assert "no tracker: holding" in status and "100 % closed" in status
+
+
+def test_the_pedal_buttons_drive_the_base(rig: Rig) -> None:
+    rig.driver.find_element(By.CSS_SELECTOR, '.pedal[data-key="tab"]').click()
+    wait_for("base mode", lambda: rig.driver.find_element(By.ID, "mode").text == "base")
+    start = rig.robot.base.odometry().distance_m
+    dead_man = rig.driver.find_element(By.CSS_SELECTOR, '.pedal[data-key="space"]')
+    forward = rig.driver.find_element(By.CSS_SELECTOR, '.pedal[data-key="w"]')
+    ActionChains(rig.driver).click_and_hold(dead_man).perform()
+    assert "held" in dead_man.get_attribute("class")
+    rig.hold_keys(["w"], 1.5)  # the dead-man button held by the pointer, w on the keyboard
+    assert "held" not in forward.get_attribute("class")
+    ActionChains(rig.driver).release(dead_man).perform()
+    driven = rig.robot.base.odometry().distance_m - start
+    assert driven > 0.05  # BASE_SPEED_M_S 0.3 for about a second
+    wait_for("the page showing it", lambda: float(rig.js(
+        "document.getElementById('base').dataset.distance") or 0) > start + 0.05)
+    rig.driver.find_element(By.CSS_SELECTOR, '.pedal[data-key="tab"]').click()  # arm mode again
+
+
+def estopped_everywhere(rig: Rig) -> None:
+    wait_for("every board and the base e-stopped", lambda: rig.robot.status().all_stopped)
+    wait_for("the page showing it", lambda: rig.js(
+        "document.getElementById('robot-state').dataset.allStopped") == "true")  # fmt: skip
+    boards = rig.driver.find_elements(By.CSS_SELECTOR, "#boards .board")
+    assert len(boards) == len(rig.robot.boards)
+    assert all(b.get_attribute("data-estopped") == "true" for b in boards)
+    assert "E-STOPPED" in rig.driver.find_element(By.ID, "banner").text
+
+
+def test_estop_from_the_keyboard_then_clear_then_from_the_button(rig: Rig) -> None:
+    ActionChains(rig.driver).send_keys(Keys.ESCAPE).perform()
+    estopped_everywhere(rig)
+    rig.hold_keys([Keys.SPACE, "a"], 0.5)  # latched: opening the gripper does nothing
+    assert rig.robot.status().all_stopped
+    rig.driver.find_element(By.ID, "clear").click()
+    wait_for("cleared", lambda: not rig.robot.status().boards["right_arm"].estopped)
+    wait_for("the page showing it", lambda: rig.js(
+        "document.getElementById('robot-state').dataset.allStopped") == "false")  # fmt: skip
+    rig.driver.find_element(By.ID, "estop").click()
+    estopped_everywhere(rig)
