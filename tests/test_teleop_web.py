@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 
@@ -21,10 +22,17 @@ pytest.importorskip("aiohttp")
 cv2 = pytest.importorskip("cv2")
 
 from aharobot.robot import RobotStatus  # noqa: E402
+from aharobot.teleop.camera import CameraIntrinsics  # noqa: E402
+from aharobot.teleop.geometry import load_handle  # noqa: E402
+from aharobot.teleop.mapping import MAX_JUMP_M, Status  # noqa: E402
 from aharobot.teleop.pedals import BASE_SPEED_M_S, KEY_HOLD_S, Mode  # noqa: E402
+from aharobot.teleop.render import render_handle  # noqa: E402
 from aharobot.teleop.standin import KinematicRobot  # noqa: E402
+from aharobot.teleop.tracker import HandleTracker  # noqa: E402
+from aharobot.teleop.trajectory import synthetic_pose  # noqa: E402
 from aharobot.teleop.web.control import PILOT_TIMEOUT_S, WebTeleop  # noqa: E402
 from aharobot.teleop.web.frames import FrameFeed  # noqa: E402
+from aharobot.teleop.web.handles import TrackedHandles  # noqa: E402
 from aharobot.teleop.web.run import session_factory  # noqa: E402
 from aharobot.teleop.web.server import (  # noqa: E402
     FRAME_HEADER,
@@ -102,10 +110,10 @@ class Rig:
             self.teleop.step()
 
 
-def run(test: Callable[[Rig], Awaitable[None]]) -> None:
+def run(test: Callable[[Rig], Awaitable[None]], handles: TrackedHandles | None = None) -> None:
     async def main() -> None:
         arms, robot, clock = KinematicRobot(), RecordingRobot(), Clock()
-        teleop = WebTeleop(robot, arms, session_factory(arms.arms), clock=clock)
+        teleop = WebTeleop(robot, arms, session_factory(arms.arms), handles, clock=clock)
         feed = FrameFeed({"head": StripeCamera("head"), "left_wrist": StripeCamera("left_wrist")},
                          clock=clock)  # fmt: skip
         server = TeleopServer(teleop, feed, new_token())
@@ -343,3 +351,58 @@ def test_mjpeg_stream_and_an_unknown_camera() -> None:
         response.close()
 
     run(test)
+
+
+class HandleCamera:
+    """The right hand's handle rendered where `position` puts it (camera frame, m)."""
+
+    TILT_RAD = math.pi - 0.5  # the handle's top towards the camera and up: tags in view
+
+    def __init__(self, camera: CameraIntrinsics) -> None:
+        self.name, self.width, self.height = "tracking", camera.width, camera.height
+        self.camera = camera
+        self.model = load_handle("handle26")
+        truth = synthetic_pose("right", 0.0, self.TILT_RAD)
+        self.rotation, self.position = truth.rotation, truth.position.copy()
+
+    def read(self) -> np.ndarray:
+        grey = render_handle(self.model, self.camera, self.rotation, self.position)
+        return np.repeat(grey[:, :, None], 3, axis=2)
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_tracked_handle_moves_the_arm_and_a_jump_is_held() -> None:
+    intrinsics = CameraIntrinsics.from_fov(640, 360)
+    camera = HandleCamera(intrinsics)
+    tracker = HandleTracker(camera.model, intrinsics, alpha=1.0)
+    handles = TrackedHandles(camera, {"right": tracker})
+
+    def statuses(rig: Rig) -> tuple[str, str]:
+        arms = rig.teleop.snapshot()["arms"]
+        return arms["right"]["status"], arms["left"]["status"]
+
+    async def test(rig: Rig) -> None:
+        ws = await pilot(rig)
+        await ws.send_json({"type": "key", "key": "space", "down": True})
+        await settle()
+        rig.step(STEP_S)
+        assert statuses(rig) == (Status.ENGAGED.value, Status.LOST.value)
+        assert rig.teleop.snapshot()["tracker"] and not rig.arms.targets
+        start = rig.arms.arm_pose("right")[:3, 3]
+        camera.position[0] += 0.01  # 10 mm to the image's right: the robot's left
+        rig.step(STEP_S)
+        assert statuses(rig)[0] == Status.TRACKING.value
+        moved_m = rig.arms.arm_pose("right")[:3, 3] - start
+        assert moved_m[1] == pytest.approx(0.01, abs=0.004) and len(rig.arms.targets) == 1
+        camera.position[0] += 2 * MAX_JUMP_M  # a tracking error: rejected, the arm holds
+        rig.step(STEP_S)
+        right = rig.teleop.snapshot()["arms"]["right"]
+        assert right["status"] == Status.JUMP.value and "jumped" in right["note"]
+        assert len(rig.arms.targets) == 1
+        camera.position[2] = -1.0  # behind the camera: lost, the arm holds
+        rig.step(STEP_S)
+        assert statuses(rig)[0] == Status.LOST.value and len(rig.arms.targets) == 1
+
+    run(test, handles)

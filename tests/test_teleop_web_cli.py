@@ -35,6 +35,7 @@ STARTUP_S = 120.0  # the simulated robot homes its lifts first; a shared machine
         (["--camera-size", "320"], "WIDTHxHEIGHT"),
         (["--camera-size", "8x8"], "16 to 4096"),
         (["--fps", "0"], "--fps"),
+        (["--track-camera", "0"], "needs --intrinsics"),
     ],
 )
 def test_bad_options_are_one_line_errors(capsys, argv: list[str], words: str) -> None:

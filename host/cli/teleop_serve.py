@@ -27,7 +27,13 @@ FEED_FPS = Number(0.0, 60.0)
 DEFAULT_HTTP_PORT = 8080
 DEFAULT_FEED_FPS = 10.0
 MIN_TOKEN_CHARS = 8
+TRACKING_FEED = "tracking"  # the feed of the handle-tracking webcam
 DEFAULT_SIM_SPEED = 1.0  # the page drives the simulated robot in real time
+
+
+def camera_device(text: str) -> int | str:
+    """A cv2.VideoCapture index ("0") or path."""
+    return int(text) if text.isdigit() else text
 
 
 def camera_arg(text: str) -> tuple[str, int | str]:
@@ -35,7 +41,7 @@ def camera_arg(text: str) -> tuple[str, int | str]:
     name, sep, device = text.partition("=")
     if not sep or not name or not device:
         raise argparse.ArgumentTypeError(f"{text!r}: give NAME=DEVICE, e.g. head=0")
-    return name, int(device) if device.isdigit() else device
+    return name, camera_device(device)
 
 
 def camera_size(text: str) -> tuple[int, int]:
@@ -75,9 +81,33 @@ def cameras_of(robot: Robot, a: argparse.Namespace) -> dict[str, FrameSource]:
     return cameras
 
 
+def tracked_handles(a: argparse.Namespace, cameras: dict[str, FrameSource]):
+    """With --track-camera: both handles tracked in that webcam's frames, which also
+    become a feed ("tracking"); without: None (no handle, the arms hold)."""
+    if a.track_camera is None:
+        return None
+    from ..cameras import Webcam
+    from ..teleop.camera import load_camera
+    from ..teleop.geometry import load_handle
+    from ..teleop.tracker import HandleTracker
+    from ..teleop.web.handles import TrackedHandles
+
+    intrinsics = load_camera(a.intrinsics)
+    try:
+        models = {"right": load_handle(a.handle), "left": load_handle(a.handle, a.left_first_id)}
+    except KeyError as exc:
+        raise UsageError(str(exc.args[0])) from None
+    trackers = {side: HandleTracker(model, intrinsics) for side, model in models.items()}
+    source = Webcam(a.track_camera, TRACKING_FEED, intrinsics.width, intrinsics.height)
+    cameras[TRACKING_FEED] = source
+    return TrackedHandles(source, trackers)
+
+
 def cmd_serve(a: argparse.Namespace) -> int:
     if a.token is not None and len(a.token) < MIN_TOKEN_CHARS:
         raise UsageError(f"--token: at least {MIN_TOKEN_CHARS} characters")
+    if a.track_camera is not None and a.intrinsics is None:
+        raise UsageError("--track-camera needs --intrinsics (aha teleop camera writes one)")
     try:
         from ..teleop.web.run import page_server
         from ..teleop.web.server import new_token
@@ -89,17 +119,22 @@ def cmd_serve(a: argparse.Namespace) -> int:
 
     token = a.token or new_token()
     with opened_robot(a) as robot:
-        cameras = cameras_of(robot, a)
-        kinematics = {side: robot.arm(side) for side in SIDES}
+        cameras: dict[str, FrameSource] = {}
         try:
+            cameras.update(cameras_of(robot, a))
+            handles = tracked_handles(a, cameras)
+            kinematics = {side: robot.arm(side) for side in SIDES}
             serving = page_server(robot, RobotArms(robot), kinematics, cameras, token,
-                                  host=a.host, port=a.port_http, fps=a.fps)  # fmt: skip
+                                  host=a.host, port=a.port_http, fps=a.fps,
+                                  handles=handles)  # fmt: skip
             server = serving.__enter__()
-        except OSError as exc:
+        except BaseException as exc:
             for camera in cameras.values():
                 camera.close()
-            raise UsageError(f"--host {a.host} --port-http {a.port_http}: "
-                             f"{exc.strerror or exc}") from None  # fmt: skip
+            if isinstance(exc, OSError):  # the address is taken, or not this machine's
+                raise UsageError(f"--host {a.host} --port-http {a.port_http}: "
+                                 f"{exc.strerror or exc}") from None  # fmt: skip
+            raise
         try:
             print(f"teleop page: {server.url}#token={token}")
             print(f"token: {token} (needed to move the robot; the e-stop needs none)")
@@ -137,3 +172,10 @@ def add_serve(p: argparse.ArgumentParser) -> None:
                        metavar="WxH", help="camera frame size (320x240)")  # fmt: skip
     group.add_argument("--fps", type=FEED_FPS, default=DEFAULT_FEED_FPS,
                        help=f"camera frames per s on the page ({DEFAULT_FEED_FPS:g})")  # fmt: skip
+    track = p.add_argument_group("the handles (without them the arms hold)")
+    track.add_argument("--track-camera", type=camera_device, metavar="DEVICE",
+                       help="webcam that sees the handles (cv2.VideoCapture index or path)")
+    track.add_argument("--intrinsics", metavar="TOML", help="its intrinsics file")
+    track.add_argument("--handle", default="handle26", help="handle shape (handle26)")
+    track.add_argument("--left-first-id", type=count(0, 999), default=17,
+                       help="first tag id of the left hand's handle (17)")  # fmt: skip

@@ -236,6 +236,7 @@ class WebTeleop:
             "axes": list(state.axes),
             "grippers": dict(session.grippers),
             "tracker": self.handles is not None,
+            "tracker_error": getattr(self.handles, "error", None),
             "arms": arms,
             "error": self.error,
             "robot": self.robot_status,

@@ -288,12 +288,13 @@ function showStatus(s) {
   const robot = s.robot;
   const stopped = s.estopped || (robot && robot.any_estopped);
   const banner = $("banner");
-  banner.hidden = !stopped && !s.error;
+  const warning = s.error || s.tracker_error;
+  banner.hidden = !stopped && !warning;
   banner.className = stopped ? "" : "warn";
   banner.textContent = stopped
     ? (robot && robot.all_stopped ? "E-STOPPED: every board and the base" : "E-STOP sent")
       + " (clear with the token)"
-    : s.error || "";
+    : warning || "";
   for (const camera of page.cameras.values()) showAge(camera);
 }
 
