@@ -197,6 +197,9 @@ class WebTeleop:
 
     def read_status(self) -> None:
         try:
+            base = getattr(self.robot, "base", None)
+            if base is not None and not base.status().enabled:
+                base.tick()  # its loop runs only once it drove: read the axes' heartbeats
             self.robot_status = status_json(self.robot.status())
             self.status_time = self.clock()
         except Exception as exc:  # a board gone: the page shows it
