@@ -92,16 +92,12 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     from aharobot.cameras import robot_cameras
     from aharobot.robot import Robot
-    from aharobot.teleop.robot_arms import RobotArms
-    from aharobot.teleop.standin import SIDES
     from aharobot.teleop.web.run import page_server
 
     with Robot.simulated(speed=1.0) as robot:
         robot.enable()
-        arms = RobotArms(robot)
-        kinematics = {side: robot.arm(side) for side in SIDES}
         cameras = robot_cameras(robot, *CAMERA_SIZE)
-        with page_server(robot, arms, kinematics, cameras, TOKEN, fps=a.fps) as server:
+        with page_server(robot, cameras, TOKEN, fps=a.fps) as server:
             driver = browser()
             try:
                 driver.get(f"{server.url}#token={TOKEN}")
@@ -127,7 +123,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                             ages[n].append(float(age))
                 elapsed = time.monotonic() - start
                 last = driver.execute_script(f"return {frames}")
-                presses = key_to_command(driver, arms, a.presses)
+                presses = key_to_command(driver, server.server.teleop.arms, a.presses)
             finally:
                 driver.quit()
     print(f"simulated robot, headless chromium over loopback, {CAMERA_SIZE[0]}x"

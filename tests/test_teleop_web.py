@@ -113,7 +113,7 @@ class Rig:
 def run(test: Callable[[Rig], Awaitable[None]], handles: TrackedHandles | None = None) -> None:
     async def main() -> None:
         arms, robot, clock = KinematicRobot(), RecordingRobot(), Clock()
-        teleop = WebTeleop(robot, arms, session_factory(arms.arms), handles, clock=clock)
+        teleop = WebTeleop(robot, session_factory(arms.arms, lambda: arms), handles, clock=clock)
         feed = FrameFeed({"head": StripeCamera("head"), "left_wrist": StripeCamera("left_wrist")},
                          clock=clock)  # fmt: skip
         server = TeleopServer(teleop, feed, new_token())

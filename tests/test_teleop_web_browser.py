@@ -27,7 +27,6 @@ webdriver = pytest.importorskip("selenium.webdriver")
 from aharobot.cameras import robot_cameras  # noqa: E402
 from aharobot.robot import Robot  # noqa: E402
 from aharobot.teleop.robot_arms import RobotArms  # noqa: E402
-from aharobot.teleop.standin import SIDES  # noqa: E402
 from aharobot.teleop.web.run import page_server  # noqa: E402
 from aharobot.teleop.web.server import NO_TOKEN, BackgroundServer  # noqa: E402
 from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
@@ -41,8 +40,12 @@ WAIT_S = 20.0  # a first frame, an e-stop seen by every board (a loaded machine 
 
 
 class Rig:
-    def __init__(self, robot: Robot, arms: RobotArms, server: BackgroundServer, driver) -> None:
-        self.robot, self.arms, self.server, self.driver = robot, arms, server, driver
+    def __init__(self, robot: Robot, server: BackgroundServer, driver) -> None:
+        self.robot, self.server, self.driver = robot, server, driver
+
+    @property
+    def arms(self) -> RobotArms:
+        return self.server.server.teleop.arms  # the present session's
 
     def js(self, script: str) -> Any:
         return self.driver.execute_script(f"return {script}")
@@ -86,15 +89,13 @@ def rig() -> Iterator[Rig]:
         options.add_argument(flag)  # fmt: skip
     with Robot.simulated(seed=5, speed=1.0) as robot:
         robot.enable()
-        arms = RobotArms(robot)
-        kinematics = {side: robot.arm(side) for side in SIDES}
         cameras = robot_cameras(robot, *CAMERA_SIZE)
-        with page_server(robot, arms, kinematics, cameras, TOKEN, fps=FEED_FPS) as server:
+        with page_server(robot, cameras, TOKEN, fps=FEED_FPS) as server:
             assert server.host == "127.0.0.1"
             driver = webdriver.Chrome(options=options, service=Service(chromedriver))
             try:
                 driver.get(server.url)  # no token: a watcher
-                yield Rig(robot, arms, server, driver)
+                yield Rig(robot, server, driver)
             finally:
                 driver.quit()
 

@@ -113,8 +113,6 @@ def cmd_serve(a: argparse.Namespace) -> int:
         from ..teleop.web.server import new_token
     except ImportError as exc:
         raise UsageError(f"the page needs aiohttp: pip install 'aharobot[web]' ({exc})") from None
-    from ..teleop.robot_arms import RobotArms
-    from ..teleop.standin import SIDES
     from .robot import opened_robot
 
     token = a.token or new_token()
@@ -123,10 +121,8 @@ def cmd_serve(a: argparse.Namespace) -> int:
         try:
             cameras.update(cameras_of(robot, a))
             handles = tracked_handles(a, cameras)
-            kinematics = {side: robot.arm(side) for side in SIDES}
-            serving = page_server(robot, RobotArms(robot), kinematics, cameras, token,
-                                  host=a.host, port=a.port_http, fps=a.fps,
-                                  handles=handles)  # fmt: skip
+            serving = page_server(robot, cameras, token, host=a.host, port=a.port_http,
+                                  fps=a.fps, handles=handles)  # fmt: skip
             server = serving.__enter__()
         except BaseException as exc:
             for camera in cameras.values():

@@ -68,19 +68,17 @@ class WebTeleop:
     def __init__(
         self,
         robot: RobotControl,
-        arms: ArmRobot,
-        new_session: Callable[[ArmRobot], TeleopSession],
+        new_session: Callable[[], TeleopSession],
         handles: HandleSource | None = None,
         *,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.robot = robot
-        self.arms = arms
         self.handles = handles
         self.clock = clock
         self._new_session = new_session
         self._lock = threading.Lock()  # the input state below, between the server and the loop
-        self._session = new_session(arms)
+        self._session = new_session()
         self._keys = KeyboardPedals()
         self._unseen: set[str] = set()  # keys pressed since the last step read the pedals
         self._release_after_step: set[str] = set()  # ... and released before it did
@@ -94,6 +92,11 @@ class WebTeleop:
         self.status_time = -float("inf")
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
+
+    @property
+    def arms(self) -> ArmRobot:
+        """The present session's robot (a new one after each clear)."""
+        return self._session.robot
 
     # -- control, from the server --------------------------------------------------
     def take_control(self, who: object) -> object | None:
@@ -144,7 +147,7 @@ class WebTeleop:
         self.robot.clear()
         self.robot.enable()
         with self._lock:
-            self._session = self._new_session(self.arms)
+            self._session = self._new_session()  # new arms too: nothing from before is resent
             self._keys = KeyboardPedals()
             self._estopped = False
             self._stepping = False

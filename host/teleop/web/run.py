@@ -9,21 +9,24 @@ from typing import TYPE_CHECKING
 
 from ..mapping import ArmMapping, ArmRobot
 from ..session import TeleopSession
-from .control import HandleSource, RobotControl, WebTeleop
+from ..standin import SIDES
+from .control import HandleSource, WebTeleop
 from .frames import DEFAULT_FPS, FrameFeed, FrameSource
 from .server import BackgroundServer, TeleopServer
 
 if TYPE_CHECKING:
     from ...kinematics.arm import ArmKinematics
+    from ...robot import Robot
 
 
 def session_factory(
-    kinematics: Mapping[str, ArmKinematics],
-) -> Callable[[ArmRobot], TeleopSession]:
-    """A new session (both arms' mappings, unengaged) over the arms, at start and after
-    each clear of the e-stop."""
+    kinematics: Mapping[str, ArmKinematics], new_arms: Callable[[], ArmRobot]
+) -> Callable[[], TeleopSession]:
+    """A new session (new arms, both mappings unengaged) at the start and after each clear
+    of the e-stop: what the arms were last sent before the e-stop is not sent again."""
 
-    def new_session(arms: ArmRobot) -> TeleopSession:
+    def new_session() -> TeleopSession:
+        arms = new_arms()
         mappings = {side: ArmMapping(side, k, arms) for side, k in kinematics.items()}
         return TeleopSession(arms, mappings)
 
@@ -32,9 +35,7 @@ def session_factory(
 
 @contextmanager
 def page_server(
-    robot: RobotControl,
-    arms: ArmRobot,
-    kinematics: Mapping[str, ArmKinematics],
+    robot: Robot,
     cameras: Mapping[str, FrameSource],
     token: str,
     *,
@@ -42,10 +43,21 @@ def page_server(
     port: int = 0,
     fps: float = DEFAULT_FPS,
     handles: HandleSource | None = None,
+    new_arms: Callable[[], ArmRobot] | None = None,
+    kinematics: Mapping[str, ArmKinematics] | None = None,
 ) -> Iterator[BackgroundServer]:
     """The page served on host:port (0: any free port; `.url` tells) until the block ends;
-    then the loops stop with the arms held and the cameras closed."""
-    teleop = WebTeleop(robot, arms, session_factory(kinematics), handles)
+    then the loops stop with the arms held and the cameras closed. The arms are
+    `RobotArms(robot)` and the robot's arm kinematics unless given."""
+    if new_arms is None:
+        from ..robot_arms import RobotArms
+
+        def new_arms() -> ArmRobot:
+            return RobotArms(robot)
+
+    if kinematics is None:
+        kinematics = {side: robot.arm(side) for side in SIDES}
+    teleop = WebTeleop(robot, session_factory(kinematics, new_arms), handles)
     feed = FrameFeed(cameras, fps)
     server = BackgroundServer(TeleopServer(teleop, feed, token), host, port)
     teleop.start()
