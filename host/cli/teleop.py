@@ -22,7 +22,7 @@ from pathlib import Path
 from ..errors import EXIT_OK, EXIT_USAGE, UsageError
 from .common import EPILOG, Commands, progress_writer, write_text
 from .options import Number, count
-from .teleop_serve import SERVE_EXAMPLES, add_serve, cmd_serve
+from .teleop_serve import SERVE_DETAILS, SERVE_EXAMPLES, SERVE_SUMMARY, add_serve, cmd_serve
 
 # OpenCV and numpy are imported by the handlers only: `aha --help` stays fast.
 EXAMPLES = __doc__.split("\n\n", 1)[1].rstrip() if __doc__ else ""
@@ -345,12 +345,14 @@ def register(commands: Commands) -> None:
     p.add_argument("--left-first-id", type=TAG_ID, default=17,
                    help="first tag id of the left hand's handle (17)")  # fmt: skip
     _mapping_options(p)
-    p = action("serve", "serve the teleoperation page: camera feeds, status, pedals and "
-               "keys, e-stop", cmd_serve)  # fmt: skip
-    p.description = (f"{p.description.split(chr(10), 1)[0]}\n\nMoving the robot needs the "
-                     "token (printed); watching and the e-stop do not. With --sim the "
-                     "simulated robot runs in real time (--sim-speed 1).\n\nexamples:\n"
-                     f"{SERVE_EXAMPLES}")  # fmt: skip
+    p = sub.add_parser(
+        "serve",
+        help=SERVE_SUMMARY,
+        description=f"{SERVE_DETAILS}\n\nexamples:\n{SERVE_EXAMPLES}",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.set_defaults(handler=cmd_serve)
     add_serve(p)
 
 

@@ -22,6 +22,12 @@ if TYPE_CHECKING:
     from ..robot import Robot
 
 SERVE_EXAMPLES = __doc__.split("\n\n", 1)[1].rstrip() if __doc__ else ""
+SERVE_SUMMARY = "serve the teleoperation page: camera feeds, status, pedals and keys, e-stop"
+SERVE_DETAILS = f"""\
+{SERVE_SUMMARY[0].upper()}{SERVE_SUMMARY[1:]}.
+
+Moving the robot needs the token (printed); watching and the e-stop do not. With --sim
+the simulated robot runs in real time (--sim-speed 1)."""
 HTTP_PORT = count(0, 65535)
 FEED_FPS = Number(0.0, 60.0)
 DEFAULT_HTTP_PORT = 8080
