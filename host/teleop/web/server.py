@@ -48,6 +48,7 @@ STATUS_PUSH_S = 0.1
 FRAME_HEADER = struct.Struct("<dI")  # the frame's read time (s, server clock), its number
 MJPEG_BOUNDARY = "frame"
 NO_TOKEN = "a token is required to move the robot"
+SHUTDOWN_S = 1.0
 
 
 def new_token() -> str:
@@ -253,7 +254,9 @@ class BackgroundServer:
     def __init__(self, server: TeleopServer, host: str = "127.0.0.1", port: int = 0) -> None:
         self.server = server
         self._loop = asyncio.new_event_loop()
-        self._runner = web.AppRunner(server.app(), handle_signals=False)
+        # Open feeds do not end by themselves: a stop waits this long for them, then cancels.
+        self._runner = web.AppRunner(server.app(), handle_signals=False,
+                                     shutdown_timeout=SHUTDOWN_S)  # fmt: skip
         self._thread = threading.Thread(target=self._loop.run_forever, name="teleop-http",
                                         daemon=True)  # fmt: skip
         self._loop.run_until_complete(self._runner.setup())
