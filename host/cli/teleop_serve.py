@@ -157,8 +157,7 @@ def cmd_serve(a: argparse.Namespace) -> int:
 def add_serve(p: argparse.ArgumentParser) -> None:
     from .robot import add_robot_options
 
-    add_robot_options(p)
-    p.set_defaults(sim_speed=DEFAULT_SIM_SPEED)
+    add_robot_options(p, sim_speed=DEFAULT_SIM_SPEED)
     group = p.add_argument_group("the page")
     group.add_argument("--host", default="127.0.0.1",
                        help="address to serve on (127.0.0.1: this machine only)")  # fmt: skip
