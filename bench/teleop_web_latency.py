@@ -5,9 +5,9 @@ head and wrist cameras, `RobotArms`).
 
 Measured, while the page shows all three feeds:
 - the control websocket's round trip, as the page shows it (a ping every 200 ms);
-- each frame's age on screen, as the page shows it: from the host reading the frame
-  (after rendering it) to the page having decoded it, on the host's clock (the page's
-  estimate of it from the pings);
+- each frame's age, from the host reading it (after rendering it) on the host's clock
+  (the page's estimate of it from the pings): on arrival, when the page has decoded it,
+  and on screen as the page shows it (sampled: it grows until the next frame);
 - frames per s reaching the page, per camera;
 - key to command: from just before selenium sends a key (d, with the dead-man held) to
   the first gripper target the arms adapter sends for it. An upper bound of what an
@@ -108,6 +108,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                     time.sleep(0.2)
                 rtts: list[float] = []
                 ages: dict[str, list[float]] = {n: [] for n in names}
+                arrivals: dict[str, dict[str, float]] = {n: {} for n in names}
                 first = driver.execute_script(f"return {frames}")
                 start = time.monotonic()
                 while time.monotonic() - start < a.seconds:
@@ -117,10 +118,14 @@ def main(argv: Sequence[str] | None = None) -> None:
                     if rtt:
                         rtts.append(float(rtt))
                     for n in names:
-                        age = driver.execute_script(
-                            f"return document.getElementById('age-{n}').dataset.ageMs")
+                        age, arrival, number = driver.execute_script(
+                            f"return [document.getElementById('age-{n}').dataset.ageMs, "
+                            f"document.getElementById('cam-{n}').dataset.arrivalAgeMs, "
+                            f"document.getElementById('cam-{n}').dataset.frames]")  # fmt: skip
                         if age:
                             ages[n].append(float(age))
+                        if arrival:
+                            arrivals[n][number] = float(arrival)  # each frame once
                 elapsed = time.monotonic() - start
                 last = driver.execute_script(f"return {frames}")
                 presses = key_to_command(driver, server.server.teleop.arms, a.presses)
@@ -130,8 +135,9 @@ def main(argv: Sequence[str] | None = None) -> None:
           f"{CAMERA_SIZE[1]} feeds at {a.fps:g} frames/s, {a.seconds:g} s sampled")
     print(f"websocket round trip (ms): {summary(rtts)}")
     for n, before, after in zip(names, first, last, strict=True):
-        print(f"{n}: frame age on screen (ms): {summary(ages[n])}; "
-              f"{(after - before) / elapsed:.1f} frames/s reached the page")
+        print(f"{n}: {(after - before) / elapsed:.1f} frames/s reached the page; frame age "
+              f"on arrival (ms): {summary(list(arrivals[n].values()))}; on screen, sampled "
+              f"every {SAMPLE_S:g} s (ms): {summary(ages[n])}")
     if presses:
         print(f"key to gripper command (ms, upper bound): {summary(presses)}")
 

@@ -228,6 +228,8 @@ function watch(name, camera) {
       camera.t = t;
       camera.frames += 1;
       camera.img.dataset.frames = String(camera.frames);
+      const offset = serverOffset();  // the age on arrival, decoded (then it grows on screen)
+      if (offset !== null) camera.img.dataset.arrivalAgeMs = ((nowS() + offset - t) * 1000).toFixed(1);
       showAge(camera);
       ws.send("next");
     };
