@@ -53,12 +53,16 @@ class Rig:
     def messages(self) -> str:
         return self.driver.find_element(By.ID, "log").text
 
-    def hold_keys(self, keys: list[str], seconds: float) -> None:
+    def hold_keys(self, keys: list[str], until: float | tuple[str, Callable[[], Any]]) -> None:
+        """Hold `keys` for `until` s, or until ("what", condition) holds."""
         actions = ActionChains(self.driver)
         for key in keys:
             actions.key_down(key)
         actions.perform()
-        time.sleep(seconds)
+        if isinstance(until, tuple):
+            wait_for(*until)
+        else:
+            time.sleep(until)
         actions = ActionChains(self.driver)
         for key in reversed(keys):
             actions.key_up(key)
@@ -130,15 +134,16 @@ def test_with_the_token_the_keys_close_the_gripper(rig: Rig) -> None:
     rig.driver.find_element(By.ID, "take").click()
     wait_for("control", lambda: rig.driver.find_element(By.ID, "pilot").text == "in control")
     before = rig.robot.positions(["right.gripper"])["right.gripper"]
-    rig.hold_keys([Keys.SPACE, "d"], 1.5)  # dead-man + close, past full closure (1 per s)
     board, info = rig.robot.joint("right.gripper")
     closed = board.joint_config(info.name).q_max
-    assert rig.arms.commanded()["right.gripper"] == pytest.approx(closed)
+    # Dead-man + close: the closure rises at 1 per s to full (the steps slower under load).
+    rig.hold_keys([Keys.SPACE, "d"], ("the gripper commanded closed", lambda: (
+        rig.arms.commanded().get("right.gripper") == pytest.approx(closed))))
     wait_for("the gripper closing", lambda: abs(
         rig.robot.positions(["right.gripper"])["right.gripper"] - before) > math.radians(5))
     wait_for("the page showing it", lambda: abs(float(rig.js(
         "document.getElementById('joint-right.gripper').dataset.q")) - before) > math.radians(5))
-    status = rig.driver.find_element(By.ID, "arms").text
+    status = rig.js("document.getElementById('arms').innerText")
     assert "no tracker: holding" in status and "100 % closed" in status
 
 
@@ -150,11 +155,13 @@ def test_the_pedal_buttons_drive_the_base(rig: Rig) -> None:
     forward = rig.driver.find_element(By.CSS_SELECTOR, '.pedal[data-key="w"]')
     ActionChains(rig.driver).click_and_hold(dead_man).perform()
     assert "held" in dead_man.get_attribute("class")
-    rig.hold_keys(["w"], 1.5)  # the dead-man button held by the pointer, w on the keyboard
+    # The dead-man button held by the pointer, w on the keyboard: forward at BASE_SPEED_M_S.
+    rig.hold_keys(["w"], ("the base driving 5 cm", lambda: (
+        rig.robot.base.odometry().distance_m > start + 0.05)))
     assert "held" not in forward.get_attribute("class")
     ActionChains(rig.driver).release(dead_man).perform()
-    driven = rig.robot.base.odometry().distance_m - start
-    assert driven > 0.05  # BASE_SPEED_M_S 0.3 for about a second
+    wait_for("the base stopping with the dead-man released",
+             lambda: abs(rig.robot.base.odometry().v) < 0.01)  # fmt: skip
     wait_for("the page showing it", lambda: float(rig.js(
         "document.getElementById('base').dataset.distance") or 0) > start + 0.05)
     rig.driver.find_element(By.CSS_SELECTOR, '.pedal[data-key="tab"]').click()  # arm mode again
@@ -164,10 +171,10 @@ def estopped_everywhere(rig: Rig) -> None:
     wait_for("every board and the base e-stopped", lambda: rig.robot.status().all_stopped)
     wait_for("the page showing it", lambda: rig.js(
         "document.getElementById('robot-state').dataset.allStopped") == "true")  # fmt: skip
-    boards = rig.driver.find_elements(By.CSS_SELECTOR, "#boards .board")
-    assert len(boards) == len(rig.robot.boards)
-    assert all(b.get_attribute("data-estopped") == "true" for b in boards)
-    assert "E-STOPPED" in rig.driver.find_element(By.ID, "banner").text
+    shown = rig.js("[...document.querySelectorAll('#boards .board')]"
+                   ".map((b) => [b.dataset.board, b.dataset.estopped])")  # fmt: skip
+    assert dict(shown) == dict.fromkeys(rig.robot.boards, "true")
+    assert "E-STOPPED" in rig.js("document.getElementById('banner').innerText")
 
 
 def test_estop_from_the_keyboard_then_clear_then_from_the_button(rig: Rig) -> None:
