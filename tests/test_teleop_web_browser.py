@@ -42,6 +42,7 @@ WAIT_S = 20.0  # a first frame, an e-stop seen by every board (a loaded machine 
 class Rig:
     def __init__(self, robot: Robot, server: BackgroundServer, driver) -> None:
         self.robot, self.server, self.driver = robot, server, driver
+        self.loaded_at = time.monotonic()
 
     @property
     def arms(self) -> RobotArms:
@@ -98,8 +99,9 @@ def rig() -> Iterator[Rig]:
             assert server.host == "127.0.0.1"
             driver = webdriver.Chrome(options=options, service=Service(chromedriver))
             try:
+                rig = Rig(robot, server, driver)
                 driver.get(server.url)  # no token: a watcher
-                yield Rig(robot, server, driver)
+                yield rig
             finally:
                 driver.quit()
 
@@ -110,12 +112,16 @@ def test_camera_frames_arrive_and_the_latencies_are_shown(rig: Rig) -> None:
             f"document.getElementById('cam-{n}')?.dataset.frames > 0"))  # fmt: skip
         width = rig.js(f"document.getElementById('cam-{name}').naturalWidth")
         assert width == CAMERA_SIZE[0]
-    age_ms = wait_for("a frame's age", lambda: rig.js(
-        "document.getElementById('age-head').dataset.ageMs"))  # fmt: skip
-    assert 0.0 <= float(age_ms) < 5000.0
-    rtt_ms = wait_for("the round trip", lambda: rig.js(
-        "document.getElementById('latency').dataset.rttMs"))  # fmt: skip
-    assert 0.0 < float(rtt_ms) < 2000.0
+    # Ages on the host's clock as the page estimates it from the pings (to within half a
+    # round trip): no frame is older than the page's first look at the feeds.
+    shown = ("[$('cam-head').dataset.arrivalAgeMs, $('age-head').dataset.ageMs,"
+             " $('latency').dataset.rttMs]")  # fmt: skip
+    arrival_ms, age_ms, rtt_ms = (float(v) for v in wait_for(
+        "the latencies", lambda: rig.js(f"{shown}.every(Boolean) && {shown}")))
+    since_load_ms = 1000.0 * (time.monotonic() - rig.loaded_at)
+    assert 0.0 < rtt_ms < since_load_ms
+    assert -rtt_ms / 2 <= arrival_ms < since_load_ms and -rtt_ms / 2 <= age_ms < since_load_ms
+    assert rig.driver.find_element(By.ID, "age-head").text.endswith(" ms old")
     wait_for("the joint table", lambda: rig.driver.find_elements(By.ID, "joint-right.gripper"))
 
 
