@@ -131,6 +131,7 @@ class WebTeleop:
             self._heard = t = self.clock()
             if down:
                 self._unseen.add(key)
+                self._release_after_step.discard(key)  # pressed again: held after all
             elif key in self._unseen:  # a tap shorter than a step: released after the next
                 self._release_after_step.add(key)
                 return
