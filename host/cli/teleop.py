@@ -14,6 +14,7 @@ on the robot itself through the robot API (--sim: simulated in this process; --b
     aha teleop replay circle.csv --sim --every 10
     aha teleop live --camera 0 --intrinsics camera.toml
     aha teleop record --task "wave" --episodes 2 --episode-s 4 --out data/wave --sim
+    aha teleop serve --sim
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from typing import Any
 from ..errors import EXIT_OK, EXIT_USAGE, UsageError
 from .common import EPILOG, Commands, progress_writer, write_text
 from .options import Number, count
+from .teleop_serve import SERVE_DETAILS, SERVE_EXAMPLES, SERVE_SUMMARY, add_serve, cmd_serve
 
 # OpenCV and numpy are imported by the handlers only: `aha --help` stays fast.
 EXAMPLES = __doc__.split("\n\n", 1)[1].rstrip() if __doc__ else ""
@@ -402,6 +404,15 @@ def register(commands: Commands) -> None:
 
     add_record_action(action("record", "record teleoperated episodes as a LeRobot dataset",
                              cmd_record))  # fmt: skip
+    p = sub.add_parser(
+        "serve",
+        help=SERVE_SUMMARY,
+        description=f"{SERVE_DETAILS}\n\nexamples:\n{SERVE_EXAMPLES}",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.set_defaults(handler=cmd_serve)
+    add_serve(p)
 
 
 def _usage(parser: argparse.ArgumentParser) -> int:
