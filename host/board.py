@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import contextlib
 import math
-import random
+import os
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 
-from aharobot.protocol import Message, Rejection, SchemaMismatchError, check_board, default_codec
+from aharobot.protocol import Message, default_codec
 from aharobot.protocol import messages as m
 
 from .defaults import HOME_TIMEOUT_S
@@ -29,7 +29,6 @@ from .errors import (
     BoardError,
     BoardFaultError,
     BoardResetError,
-    BoardSchemaError,
     LimitError,
     LinkError,
     LinkLostError,
@@ -43,6 +42,7 @@ from .link import (
     DEFAULT_BAUD,
     DEFAULT_RETRIES,
     DEFAULT_TIMEOUT_S,
+    HELLO_RETRIES,
     Link,
     LinkEvent,
     QueueSubscription,
@@ -51,7 +51,6 @@ from .units import DEFAULT_TOLERANCE, PRISMATIC, REVOLUTE, format_position, pars
 
 ALL = "all"
 ALL_MASK = 0xFF  # "all joints" in SET_TORQUE and CLEAR_FAULT
-HELLO_RETRIES = 4  # an ESP32 that was reset by opening its port needs a moment to boot
 TELEMETRY_GAP_S = 1.0  # no telemetry for this long while waiting for it: the board is gone
 # Latched after a target stream stops; the board still accepts moves with it set.
 NON_BLOCKING_FAULTS = int(m.JointFault.COMMAND_TIMEOUT)
@@ -260,28 +259,7 @@ class Board:
 
     def hello(self, *, timeout: float | None = None, retries: int | None = None) -> BoardInfo:
         """HELLO -> INFO; refuses a board of another schema with BoardSchemaError."""
-        schema = self.link.codec.schema
-        try:
-            reply = self.link.request(
-                m.Hello(protocol_version=schema.version, schema_hash=schema.hash),
-                "info",
-                timeout=timeout,
-                retries=retries,
-            )
-        except NoAnswerError:
-            raise NoAnswerError(
-                f"no answer from {self.link.name}: is it an AhaRobot board, powered and "
-                "running its firmware?"
-            ) from None
-        try:
-            check_board(reply)
-        except SchemaMismatchError as exc:
-            raise BoardSchemaError(str(exc)) from None
-        if isinstance(reply, Rejection):
-            raise LinkError(
-                f"{self.link.name}: the board sent an INFO this host cannot read "
-                f"({reply.code.name.lower()})"
-            )
+        reply = self.link.handshake(timeout=timeout, retries=retries)
         self._info = BoardInfo.from_message(reply)
         return self._info
 
@@ -322,7 +300,7 @@ class Board:
 
     def ping(self, token: int | None = None) -> Pong:
         self.check_reset()
-        token = random.getrandbits(32) if token is None else token
+        token = int.from_bytes(os.urandom(4), "little") if token is None else token
         start = time.monotonic()
         pong = self.link.request(m.Ping(token=token), "pong")
         if self.link.reset_seen is not None:  # the PONG's boot id differs from INFO's

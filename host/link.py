@@ -17,14 +17,12 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import logging
 import queue
 import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import serial
 from aharobot.protocol import (
@@ -33,6 +31,8 @@ from aharobot.protocol import (
     Message,
     ProtocolError,
     Rejection,
+    SchemaMismatchError,
+    check_board,
     default_codec,
     default_schema,
     encode_frame,
@@ -42,6 +42,7 @@ from .defaults import DEFAULT_BAUD, DEFAULT_TIMEOUT_S
 from .errors import (
     NO_INDEX,
     BoardError,
+    BoardSchemaError,
     LinkError,
     LinkLostError,
     NoAnswerError,
@@ -51,9 +52,19 @@ from .errors import (
     UsageError,
 )
 
-log = logging.getLogger(__name__)
+if TYPE_CHECKING:
+    import logging
+
+
+
+def _log() -> logging.Logger:
+    """This module's logger; `logging` is imported on the first line logged (start-up)."""
+    import logging
+
+    return logging.getLogger(__name__)
 
 DEFAULT_RETRIES = 2
+HELLO_RETRIES = 4  # an ESP32 that was reset by opening its port needs a moment to boot
 READ_POLL_S = 0.05  # how long the reader blocks in read(): bounds the delay of close()
 
 # Commands whose repetition leaves the board exactly as one copy would (marked
@@ -80,8 +91,7 @@ class Transport(Protocol):
     def close(self) -> None: ...
 
 
-@dataclass(frozen=True)
-class LinkEvent:
+class LinkEvent(NamedTuple):
     """Something that happened to the link rather than a message from the board.
 
     kind: "lost" (port gone), "reset" (new boot id), "reset_suspected" (tick went
@@ -146,13 +156,17 @@ class QueueSubscription(Subscription):
         return self
 
 
-@dataclass
 class _Pending:
-    reply: str  # message name of the expected reply
-    match: Callable[[Message], bool] | None
-    seqs: set[int] = field(default_factory=set)
-    done: threading.Event = field(default_factory=threading.Event)
-    outcome: Message | Rejection | LinkEvent | None = None
+    """The request in flight: the reply it waits for and its outcome."""
+
+    __slots__ = ("done", "match", "outcome", "reply", "seqs")
+
+    def __init__(self, reply: str, match: Callable[[Message], bool] | None) -> None:
+        self.reply = reply  # message name of the expected reply
+        self.match = match
+        self.seqs: set[int] = set()
+        self.done = threading.Event()
+        self.outcome: Message | Rejection | LinkEvent | None = None
 
     def offer(self, item: Message | Rejection | LinkEvent) -> None:
         self.outcome = item
@@ -350,6 +364,37 @@ class Link:
         """
         return self._write(message)
 
+    def handshake(self, *, timeout: float | None = None, retries: int | None = None) -> Message:
+        """HELLO -> the board's INFO; refuses a board of another schema (BoardSchemaError).
+
+        What every client does first (Board.hello, and `aha estop` without the rest of
+        a Board)."""
+        schema = self.codec.schema
+        try:
+            reply = self.request(
+                self.codec.messages["hello"](
+                    protocol_version=schema.version, schema_hash=schema.hash
+                ),
+                "info",
+                timeout=timeout,
+                retries=retries,
+            )
+        except NoAnswerError:
+            raise NoAnswerError(
+                f"no answer from {self.name}: is it an AhaRobot board, powered and "
+                "running its firmware?"
+            ) from None
+        try:
+            check_board(reply)
+        except SchemaMismatchError as exc:
+            raise BoardSchemaError(str(exc)) from None
+        if isinstance(reply, Rejection):
+            raise LinkError(
+                f"{self.name}: the board sent an INFO this host cannot read "
+                f"({reply.code.name.lower()})"
+            )
+        return reply
+
     def request(
         self,
         message: Message,
@@ -442,7 +487,7 @@ class Link:
                 try:
                     sub.callback(item)
                 except Exception:  # a subscriber's bug must not stop the reader
-                    log.exception("subscriber of %s failed", kind)
+                    _log().exception("subscriber of %s failed", kind)
 
     # -- resets ---------------------------------------------------------------------------
     def acknowledge_reset(self) -> None:
@@ -493,7 +538,7 @@ class Link:
             ):
                 pending.offer(event)  # a board of another schema: let the caller name it
             else:
-                log.debug("%s: rejected a frame: %s", self.name, event.code.name.lower())
+                _log().debug("%s: rejected a frame: %s", self.name, event.code.name.lower())
             return
         message = event.message
         name = message.NAME

@@ -20,14 +20,12 @@ Register names and addresses come from the project's STS3215 table
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from types import ModuleType
-from typing import Any
-
-from aharobot.sim import control_table as ct
+from typing import Any, NamedTuple
 
 from .errors import LinkError, NoAnswerError, UsageError
 
@@ -36,17 +34,37 @@ FACTORY_ID = 1
 BROADCAST_ID = 0xFE
 MAX_ID = 0xFD
 PING = 0x01
+
+
+def _lazy_module(name: str) -> ModuleType:
+    """Module `name`, executed on its first attribute access: `aha` registers `servo`
+    among its commands and starts without the register table."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.find_spec(name)
+    assert spec is not None and spec.loader is not None, name
+    spec.loader = importlib.util.LazyLoader(spec.loader)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+ct = _lazy_module("aharobot.sim.control_table")
 # Board layouts by name: the builders in aharobot.sim.spec (imported when one is used, as
 # it reads boards.toml: `aha` starts without it).
 LAYOUTS: dict[str, str] = {"arm": "arm_board_spec", "head": "head_board_spec"}
-# What `setup` writes: PWM mode (the firmware drives open-loop duty), the whole turn,
-# no extra reply delay, the layout's bus rate.
-SETUP_VALUES: dict[str, int] = {
-    "mode": ct.MODE_PWM,
-    "min_angle": 0,
-    "max_angle": ct.COUNTS_PER_TURN - 1,
-    "return_delay": 0,
-}
+
+
+def setup_values() -> dict[str, int]:
+    """What `setup` writes: PWM mode (the firmware drives open-loop duty), the whole turn,
+    no extra reply delay (and the layout's bus rate, written apart)."""
+    return {
+        "mode": ct.MODE_PWM,
+        "min_angle": 0,
+        "max_angle": ct.COUNTS_PER_TURN - 1,
+        "return_delay": 0,
+    }
 
 
 class ServoToolError(UsageError):
@@ -163,8 +181,7 @@ class FeetechBus:
         self.write(new_id, ct.LOCK, 1, 1)
 
 
-@dataclass(frozen=True)
-class ServoInfo:
+class ServoInfo(NamedTuple):  # a record; cheaper to define at start-up than a dataclass
     servo_id: int
     model: int
     firmware: str
@@ -219,14 +236,14 @@ def set_id(bus: FeetechBus, old: int, new: int) -> None:
 def configure(bus: FeetechBus, servo_id: int) -> None:
     """Write the setup values (torque off first: the mode changes only without torque)."""
     bus.write(servo_id, ct.TORQUE_ENABLE, 1, ct.TORQUE_OFF)
-    for name, value in SETUP_VALUES.items():
+    for name, value in setup_values().items():
         reg = ct.REGISTERS[name]
         bus.write_kept(servo_id, reg.address, reg.size, value)
     bus.write_kept(servo_id, ct.BAUD, 1, _baud_code(bus.baud))
 
 
 def is_configured(bus: FeetechBus, servo_id: int) -> bool:
-    wanted = dict(SETUP_VALUES, baud=_baud_code(bus.baud))
+    wanted = dict(setup_values(), baud=_baud_code(bus.baud))
     return all(
         bus.read(servo_id, ct.REGISTERS[name].address, ct.REGISTERS[name].size) == value
         for name, value in wanted.items()

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from enum import IntEnum, IntFlag
 from functools import cache
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 from . import fastcodec
 from .errors import ProtocolError
@@ -56,8 +56,7 @@ class Message:
     CODEC: ClassVar[Codec]
 
 
-@dataclasses.dataclass(frozen=True)
-class _Run:
+class _Run(NamedTuple):
     """Consecutive required fixed-size fields, packed with one struct call."""
 
     fields: tuple[FieldSpec, ...]

@@ -9,7 +9,7 @@ protocol version) it does not otherwise understand.
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from aharobot import __version__ as HOST_VERSION
 
@@ -18,8 +18,7 @@ from .errors import SchemaMismatchError
 from .framing import Rejection
 
 
-@dataclass(frozen=True)
-class BoardIdentity:
+class BoardIdentity(NamedTuple):
     protocol_version: int
     schema_hash: int
     firmware_version: str

@@ -12,6 +12,7 @@ import struct
 import zlib
 from dataclasses import dataclass, fields
 from enum import IntEnum
+from typing import NamedTuple
 
 from cobs import cobs
 
@@ -50,8 +51,7 @@ def encode_frame(message: Message, seq: int, *, validate: bool = True) -> bytes:
     return encode_raw_frame(message.ID, seq, payload, codec=codec)
 
 
-@dataclass(frozen=True, slots=True)
-class Frame:
+class Frame(NamedTuple):
     """A frame that passed every check."""
 
     seq: int
@@ -62,8 +62,7 @@ class Frame:
         return self.message.ID
 
 
-@dataclass(frozen=True, slots=True)
-class Rejection:
+class Rejection(NamedTuple):
     """A frame that was rejected, with what an ERROR reply would carry.
 
     `seq` and `msg_id` come from the header when at least 4 bytes were decoded; after a

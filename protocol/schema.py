@@ -11,10 +11,9 @@ import os
 import re
 import struct
 import sys
-from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema.toml"
 
@@ -57,8 +56,7 @@ class SchemaError(ValueError):
     """The schema file breaks one of the rules in protocol/README.md."""
 
 
-@dataclass(frozen=True)
-class ScalarType:
+class ScalarType(NamedTuple):
     name: str
     fmt: str  # struct format character (little-endian is added by users)
     size: int
@@ -89,15 +87,13 @@ def to_f32(value: float) -> float:
     return struct.unpack("<f", struct.pack("<f", value))[0]
 
 
-@dataclass(frozen=True)
-class EnumValue:
+class EnumValue(NamedTuple):
     name: str
     value: int
     doc: str = ""
 
 
-@dataclass(frozen=True)
-class EnumSpec:
+class EnumSpec(NamedTuple):
     name: str
     base: ScalarType
     values: tuple[EnumValue, ...]
@@ -115,8 +111,7 @@ class EnumSpec:
         return sum(1 << v.value for v in self.values) if self.is_bits else 0
 
 
-@dataclass(frozen=True)
-class FieldSpec:
+class FieldSpec(NamedTuple):
     """A field of a record or message. `index` is relative to its record or message."""
 
     name: str
@@ -164,8 +159,7 @@ class FieldSpec:
         return 1 + (len(self.record.fields) if self.record else 0)
 
 
-@dataclass(frozen=True)
-class RecordSpec:
+class RecordSpec(NamedTuple):
     name: str
     fields: tuple[FieldSpec, ...]
     unique: FieldSpec | None = None
@@ -180,8 +174,7 @@ class RecordSpec:
         return sum(f.max_size for f in self.fields)
 
 
-@dataclass(frozen=True)
-class RuleSpec:
+class RuleSpec(NamedTuple):
     lhs: FieldSpec
     op: str
     rhs: FieldSpec
@@ -190,8 +183,7 @@ class RuleSpec:
         return lhs < rhs if self.op == "<" else lhs <= rhs
 
 
-@dataclass(frozen=True)
-class FlatField:
+class FlatField(NamedTuple):
     """One entry of a message's flattened field list (the numbering used by ERROR.field)."""
 
     index: int
@@ -199,8 +191,7 @@ class FlatField:
     spec: FieldSpec
 
 
-@dataclass(frozen=True)
-class MessageSpec:
+class MessageSpec(NamedTuple):
     name: str
     id: int
     direction: str
@@ -245,8 +236,7 @@ class MessageSpec:
         return self.direction == f"to_{receiver}"
 
 
-@dataclass(frozen=True)
-class Conventions:
+class Conventions(NamedTuple):
     """The schema's [conventions]: shared facts that change no byte on the wire."""
 
     counts_per_turn: int  # encoder counts per turn of a motor shaft
@@ -254,8 +244,7 @@ class Conventions:
     lift_axis_names: tuple[str, ...]  # INFO joint name of each lift axis, by index
 
 
-@dataclass(frozen=True)
-class Schema:
+class Schema(NamedTuple):
     name: str
     version: int
     crc: str
@@ -266,8 +255,8 @@ class Schema:
     messages: dict[str, MessageSpec]
     conventions: Conventions
     hash: int
+    by_id: dict[int, MessageSpec]
     path: Path | None = None
-    by_id: dict[int, MessageSpec] = field(default_factory=dict)
 
     header_bytes: int = HEADER_BYTES
     crc_bytes: int = CRC_BYTES
@@ -508,7 +497,7 @@ class _Loader:
             raise SchemaError(f"{where}: default {default!r} does not suit the field")
         if spec.kind == "number" and spec.scalar is not None and spec.scalar.is_float:
             default = to_f32(float(default))
-        return FieldSpec(**{**spec.__dict__, "optional": True, "default": default})
+        return spec._replace(optional=True, default=default)
 
     def load_records(self) -> None:
         for name, table in self.doc.get("records", {}).items():

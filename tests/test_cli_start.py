@@ -34,13 +34,18 @@ print(json.dumps([code, sorted({name.split(".")[0] for name in sys.modules})]))
 """
 
 
-def loaded_by(*argv: str) -> tuple[int, set[str]]:
+def loaded_by(*argv: str, probe: str = PROBE) -> tuple[int, set[str]]:
     done = subprocess.run(
-        [sys.executable, "-c", PROBE, *argv], capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", probe, *argv], capture_output=True, text=True, timeout=60
     )
     assert done.returncode == 0, done.stderr
     code, modules = json.loads(done.stdout.strip().splitlines()[-1])
     return code, set(modules)
+
+
+def loaded_by_module(*argv: str) -> tuple[int, set[str]]:
+    """The modules (full names) `aha ARGS` had loaded, for the modules of this package."""
+    return loaded_by(*argv, probe=PROBE.replace('name.split(".")[0]', "name"))
 
 
 def test_help_imports_no_heavy_library() -> None:
@@ -57,6 +62,16 @@ def test_estop_against_a_board_imports_no_heavy_library() -> None:
     assert code == EXIT_OK and board.estop  # it did talk to the board
     assert "serial" in modules and "cobs" in modules
     assert not modules & set(HEAVY), modules & set(HEAVY)
+
+
+def test_estop_needs_no_board_client_nor_logging() -> None:
+    board = FakeBoard()
+    with PtyServer(board) as server:
+        _, modules = loaded_by_module("estop", "--port", server.path)
+    assert board.estop
+    assert "aharobot.link" in modules
+    unneeded = {"aharobot.board", "logging", "textwrap"}  # the table of `aha servo`: lazy
+    assert not modules & unneeded, modules & unneeded
 
 
 def help_of(parser, argv: list[str]) -> str:

@@ -18,6 +18,7 @@ from . import options
 
 if TYPE_CHECKING:
     from ..board import Board
+    from ..link import Link
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -95,6 +96,10 @@ class _Unbuilt:
     def _ignore(self, *_: object, **__: object) -> _Unbuilt:
         return self
 
+    def parse_known_args(self, *_: object, **__: object) -> None:
+        # `command_in` finds the word argparse selects, so only a built parser is run.
+        raise RuntimeError("aha: the parser of the command being run was not built")
+
 
 class _CommandTree:
     """The sub-parsers action, building a command's full parser only when it is `wanted`
@@ -110,8 +115,13 @@ class _CommandTree:
     def add_parser(self, name: str, **kwargs: object) -> argparse.ArgumentParser:
         if self.builds(name):
             return self._action.add_parser(name, **kwargs)
-        self._action.add_parser(name, help=kwargs.get("help"), add_help=False)
-        return _Unbuilt()  # type: ignore[return-value]
+        # Listed (name and summary, as add_parser lists it) without a parser object: some
+        # thirty argparse parsers, their groups and translated titles cost start-up time.
+        action = self._action
+        action._choices_actions.append(action._ChoicesPseudoAction(name, (), kwargs.get("help")))
+        unbuilt = _Unbuilt()
+        action._name_parser_map[name] = unbuilt  # type: ignore[assignment]
+        return unbuilt  # type: ignore[return-value]
 
 
 ALL_COMMANDS = object()  # build every command's parser (the default of build_parser)
@@ -179,6 +189,20 @@ def open_board(args: argparse.Namespace) -> Board:
     from ..board import Board
 
     return Board.open(port_of(args), baudrate=args.baud, timeout=args.timeout)
+
+
+def open_link(args: argparse.Namespace) -> Link:
+    """The board's link after the handshake, without the rest of a Board (its joints, units
+    and moves): what `aha estop` needs, in less start-up time."""
+    from ..link import HELLO_RETRIES, Link
+
+    link = Link.open(port_of(args), baudrate=args.baud, timeout=args.timeout)
+    try:
+        link.handshake(retries=HELLO_RETRIES)
+    except BaseException:
+        link.close()
+        raise
+    return link
 
 
 def joints_arg(values: list[str] | None) -> str | list[str]:

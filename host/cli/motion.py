@@ -9,7 +9,7 @@ from ..defaults import HOME_TIMEOUT_S
 from ..errors import EXIT_NOT_SETTLED, EXIT_OK
 from ..units import DEFAULT_TOLERANCE, PRISMATIC, REVOLUTE, format_position, parse_position
 from . import options
-from .common import Commands, joints_arg, open_board, progress_writer
+from .common import Commands, joints_arg, open_board, open_link, progress_writer
 
 UNITS_HELP = (
     "Positions: a bare number is degrees (millimetres for a prismatic joint); suffixes\n"
@@ -32,8 +32,10 @@ def cmd_torque(args: argparse.Namespace) -> int:
 
 
 def cmd_estop(args: argparse.Namespace) -> int:
-    with open_board(args) as board:
-        board.estop()
+    from aharobot.protocol import messages as m
+
+    with open_link(args) as link:
+        link.request(m.Estop())  # idempotent: resent until ACKed, as Board.estop
     print("e-stop latched: torque off on every joint until `aha clear`")
     return EXIT_OK
 

@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import argparse
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 SECONDS_PER_DAY = 86_400.0
 
 
-@dataclass(frozen=True)
-class Number:
+class Number(NamedTuple):
     """An argparse `type`: a finite number in [low, high] (`low` excluded unless
-    `low_ok`); ints for `integer`."""
+    `low_ok`); ints for `integer`. (A NamedTuple: cheaper to define than a dataclass,
+    and every `aha` command defines it.)"""
 
     low: float
     high: float

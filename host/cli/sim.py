@@ -4,7 +4,6 @@ simulation of one joint). The simulator itself is imported only by the handlers.
 from __future__ import annotations
 
 import argparse
-import textwrap
 
 from .common import EPILOG, Commands
 from .options import SEED, at_least_zero
@@ -51,6 +50,8 @@ def _register_sim(commands: Commands) -> None:
     if not commands.builds("sim"):  # listed only: skip building the server's parser
         commands.tree.add_parser("sim", help=SIM_SUMMARY)
         return
+    import textwrap
+
     from aharobot.sil import serve  # argparse and the standard library only
 
     server = serve.build_parser()
