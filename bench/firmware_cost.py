@@ -1,11 +1,12 @@
 """ESTIMATE of the firmware's compute time per tick on the ESP32, from instruction counts.
 
-In the SIL the firmware's computation takes no simulated time: the board clock advances
-by bus time only. This counts the instructions the host build (x86-64) executes inside
-`aha::app::Board::tick` with valgrind's callgrind, on the scenario of `bench.sim_speed`
-(every joint enabled and moving, telemetry every tick), less what on the ESP32 is not
-the firmware's own work: the simulated bus and link (`aha::sil::SimBus`, with the Python
-it calls) and the host byte sink (a Python callback here, the serial driver there).
+The SIL's board clock advances by bus time, plus this estimate charged once per tick
+(`aharobot.sil.compute_estimate`). This counts the instructions the host build (x86-64)
+executes inside `aha::app::Board::tick` with valgrind's callgrind, on the scenario of
+`bench.sim_speed` (every joint enabled and moving, telemetry every tick), less what on
+the ESP32 is not the firmware's own work: the simulated bus and link
+(`aha::sil::SimBus`, with the Python it calls) and the host byte sink (a Python callback
+here, the serial driver there).
 Those instructions are scaled to a 240 MHz Xtensa LX6 with two stated assumptions:
 
 - INSTRUCTION_RATIO Xtensa instructions per x86-64 instruction (a RISC core without
@@ -17,7 +18,10 @@ It is an estimate, not a measurement: the board reports its real tick time
 (`BoardStats.last_tick_us`) when run on the ESP32. Needs valgrind (Debian: valgrind);
 a run takes a few minutes (Python and numba start under valgrind).
 
-Run: python -m aharobot.bench.firmware_cost [--board arm|joint] [--ticks 300]
+The constants of the scaling, and the instruction counts the SIL charges each board's tick
+(what this prints, rounded), are in `aharobot.sil.compute_estimate`.
+
+Run: python -m aharobot.bench.firmware_cost [--board arm|joint|head] [--ticks 300]
 """
 
 from __future__ import annotations
@@ -33,9 +37,21 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-ESP32_MHZ = 240.0
-INSTRUCTION_RATIO = 1.3  # assumption: Xtensa LX6 instructions per x86-64 instruction
-CPI = 1.5  # assumption: cycles per instruction on the LX6
+from aharobot.sil.compute_estimate import (
+    CPI,
+    ESP32_MHZ,
+    FIRMWARE_INSTRUCTIONS_PER_TICK,
+    INSTRUCTION_RATIO,
+    compute_us_per_tick,
+    esp32_us,
+)
+
+# Boards measured: the board kind -> (firmware role, board description builder name).
+BOARDS = {
+    "arm": ("arm", "arm_board_spec"),  # 12 servos, six joints
+    "joint": ("arm", None),  # the arm firmware with the elbow's four servos alone
+    "head": ("head", "head_board_spec"),  # 2 servos
+}
 TICK_FUNCTION = "aha::app::Board::tick"
 # Inside the tick, not the firmware's own work on the ESP32 (inclusive costs subtracted):
 # the simulated link's entry points and the host byte sink.
@@ -63,7 +79,7 @@ class FirmwareCost:
     @property
     def esp32_us_per_tick(self) -> float:
         """The estimate: firmware instructions x ratio x CPI at 240 MHz."""
-        return self.firmware_instructions_per_tick * INSTRUCTION_RATIO * CPI / ESP32_MHZ
+        return esp32_us(self.firmware_instructions_per_tick)
 
 
 def _child(board: str, ticks: int) -> None:
@@ -71,9 +87,12 @@ def _child(board: str, ticks: int) -> None:
     from aharobot.bench.sim_speed import TARGET_COUNTS, four_servo_board, started_board
     from aharobot.sil.control_core import RAD_PER_COUNT
     from aharobot.sil.sil_board import joint_targets
-    from aharobot.sim.spec import arm_board_spec
+    from aharobot.sim import spec
 
-    sil, host, joints = started_board(arm_board_spec() if board == "arm" else four_servo_board())
+    role, builder = BOARDS[board]
+    sil, host, joints = started_board(
+        getattr(spec, builder)() if builder else four_servo_board(), role
+    )
     # Instrumentation only from here: the imports and numba's start under it take ages.
     subprocess.run(["callgrind_control", "--instr=on", str(os.getpid())], check=True,
                    capture_output=True)  # fmt: skip
@@ -153,7 +172,7 @@ def measure(board: str = "arm", ticks: int = 300, keep: Path | None = None) -> F
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--board", choices=("arm", "joint"), default="arm")
+    parser.add_argument("--board", choices=tuple(BOARDS), default="arm")
     parser.add_argument("--ticks", type=int, default=300, help="ticks under valgrind")
     parser.add_argument("--annotated", type=Path, help="keep callgrind_annotate's output here")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -177,6 +196,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"instructions per x86-64 instruction and CPI {CPI}: "
         f"{cost.esp32_us_per_tick:.0f} us of compute per tick"
     )
+    role = BOARDS[cost.board][0]
+    charged = FIRMWARE_INSTRUCTIONS_PER_TICK.get(role)
+    if cost.board == role:
+        print(
+            f"The SIL charges a {role} board {compute_us_per_tick(role)} us per tick, from "
+            f"{charged:,} instructions (aharobot.sil.compute_estimate)"
+            if charged else f"The SIL charges a {role} board no compute time (not measured)"
+        )
     return 0
 
 

@@ -77,10 +77,10 @@ class SpeedResult:
     bus_us_per_tick: float  # simulated bus traffic per tick
 
 
-def started_board(spec: BoardSpec) -> tuple[SilBoard, HostEnd, list[int]]:
-    """The firmware on a fresh simulated board, telemetry every tick, every joint with all
-    its servos enabled; returns the board, its host end and the enabled joints."""
-    sil = SilBoard(SimulatedBoard(spec), role="arm", name="sim_speed", telemetry_divider=1)
+def started_board(spec: BoardSpec, role: str = "arm") -> tuple[SilBoard, HostEnd, list[int]]:
+    """The firmware of `role` on a fresh simulated board, telemetry every tick, every joint
+    with all its servos enabled; returns the board, its host end and the enabled joints."""
+    sil = SilBoard(SimulatedBoard(spec), role=role, name="sim_speed", telemetry_divider=1)
     sil.step(2)
     joints = [j for j in range(sil.joint_count) if sil.joint_fault(j) == 0]
     host = HostEnd(sil)

@@ -8,16 +8,17 @@ its clock in the SIL advances by the bus time the virtual bus charges (request a
 reply bytes at 1 Mbps, each reply's latency, waited-out timeouts), so
 
 - bus time per tick is what the 1 Mbps line needs for SYNC_READ + SYNC_WRITE (+ the
-  health read), which is what bounds the tick rate;
-- tick time equals bus time here: firmware computation takes no simulated time. On an
-  ESP32 it adds its own share (not modelled; measure it on the board, it reports it).
+  health read);
+- tick time is bus time plus the firmware's compute time per tick, which the SIL charges
+  as an ESTIMATE for the ESP32 (`aharobot.sil.compute_estimate`, from
+  `bench.firmware_cost`); on an ESP32 the board measures the real figure and reports it.
 
-The highest rate the bus model allows is 1 / (largest bus time per tick); it is then
-checked by running the SIL at that period (no overrun expected) and 5 % below it
-(every tick overruns). Also reported, from the same runs: the SIL real-time factor
-(simulated seconds per wall second) and the wall time per tick on this machine, each as
-the median with the lowest and highest run; the simulated figures are those of the
-first run, and whether every run gave the same.
+The highest rate is 1 / (largest tick time); it is then checked by running the SIL at
+that period (no overrun expected) and 5 % below it (every tick overruns). The rate the
+bus alone would allow is printed beside it. Also reported, from the same runs: the SIL
+real-time factor (simulated seconds per wall second) and the wall time per tick on this
+machine, each as the median with the lowest and highest run and the spread; the
+simulated figures are those of the first run, and whether every run gave the same.
 
 Run: python -m aharobot.bench.tick_budget [--seconds 10] [--runs 3] [--json]
 """
@@ -50,7 +51,9 @@ class Budget:
     wire_us_per_tick: int
     overruns: int
     bus_share_percent: float
-    max_rate_hz: float
+    compute_us_per_tick: int  # the SIL's ESTIMATE of the ESP32's compute, charged per tick
+    max_rate_hz: float  # from the largest tick time (bus + compute)
+    max_bus_rate_hz: float  # from the largest bus time alone
     min_period_us: int
     overruns_at_min_period: int
     ticks_at_min_period: int
@@ -91,12 +94,13 @@ def measure(seconds: float = 10.0, runs: int = 3) -> Budget:
         with SilBoard.arm() as board:
             walls.append(_drive(board, seconds))
             stats.append(board.stats())
+            compute_us = board.compute_us_per_tick
     s = stats[0]
     ticks = s.ticks
     rtf = Runs.of([seconds / wall for wall in walls])
     wall_per_tick = Runs.of([wall / st.ticks * 1e6 for wall, st in zip(walls, stats, strict=True)])
 
-    min_period = int(math.ceil(s.max_bus_us / 10.0) * 10)  # whole 10 us, the bus time rounded up
+    min_period = int(math.ceil(s.max_tick_us / 10.0) * 10)  # whole 10 us, the tick rounded up
     with SilBoard.arm(tick_period_us=min_period) as fast:
         _drive(fast, 2.0)
         at_min = fast.stats()
@@ -115,7 +119,9 @@ def measure(seconds: float = 10.0, runs: int = 3) -> Budget:
         wire_us_per_tick=s.last_wire_us,
         overruns=s.overruns,
         bus_share_percent=100.0 * s.mean_bus_us / TICK_US,
-        max_rate_hz=1e6 / s.max_bus_us,
+        compute_us_per_tick=compute_us,
+        max_rate_hz=1e6 / s.max_tick_us,
+        max_bus_rate_hz=1e6 / s.max_bus_us,
         min_period_us=min_period,
         overruns_at_min_period=at_min.overruns,
         ticks_at_min_period=at_min.ticks,
@@ -145,19 +151,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"targets streamed every tick, telemetry every tick, health {HEALTH_PERIOD_MS} ms:"
     )
     print(f"  bus time per tick   mean {b.mean_bus_us:7.1f} us   max {b.max_bus_us} us")
+    print(f"  compute per tick    {b.compute_us_per_tick} us (ESTIMATE for the ESP32, charged)")
     print(f"  tick time per tick  mean {b.mean_tick_us:7.1f} us   max {b.max_tick_us} us")
     print(f"  wire time (bytes)   {b.wire_us_per_tick} us in the last tick")
     print(f"  bus share of tick   {b.bus_share_percent:.1f} %   overruns {b.overruns}")
     print(
-        f"Highest tick rate the bus model allows: {b.max_rate_hz:.0f} Hz "
-        f"(period >= {b.max_bus_us} us)."
+        f"Highest tick rate: {b.max_rate_hz:.0f} Hz (period >= {b.max_tick_us} us, bus and "
+        f"estimated compute); the bus alone would allow {b.max_bus_rate_hz:.0f} Hz."
     )
     print(
         f"  at {b.min_period_us} us: {b.overruns_at_min_period} overruns in "
         f"{b.ticks_at_min_period} ticks; 5 % shorter: {b.overruns_below_min_period} of "
         f"{b.ticks_below_min_period}"
     )
-    print("  (bus time only: the SIL charges no time for the firmware's computation)")
     same = "the same in every run" if b.simulated_same_in_every_run else "DIFFERED between runs"
     print(f"  (simulated figures of run 1 of {len(b.rtf_runs)}; {same})")
     rtf, wall = Runs.of(b.rtf_runs), Runs.of(b.wall_us_per_tick_runs)

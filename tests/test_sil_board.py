@@ -8,6 +8,7 @@ import random
 import pytest
 from aharobot.protocol import check_board, default_schema, encode_frame
 from aharobot.protocol import messages as m
+from aharobot.sil.compute_estimate import compute_us_per_tick
 from aharobot.sil.control_core import RAD_PER_COUNT
 from aharobot.sil.sil_board import TICK_PERIOD_US, HostEnd, SilBoard, SlotStorage, joint_targets
 from aharobot.sim import control_table as ct
@@ -376,15 +377,47 @@ def test_tick_and_bus_time_figures() -> None:
         assert s.last_wire_us == 1600
         assert s.last_bus_us == 1840
         assert s.max_bus_us == 1840
-        # In the SIL the board clock only advances by bus time.
-        assert s.mean_tick_us == pytest.approx(s.mean_bus_us)
+        # The board clock advances by bus time and the estimated compute time of a tick.
+        compute = compute_us_per_tick("arm")
+        assert board.compute_us_per_tick == compute > 0
+        assert s.last_tick_us == s.max_tick_us == 1840 + compute
+        assert s.mean_tick_us == pytest.approx(s.mean_bus_us + compute)
     with SilBoard.arm(health_period_ms=1000) as board:
         board.run(1.0)
         s = board.stats()
         assert s.max_bus_us == 1840 + 250 + 20  # one 11-byte health read per tick
-    with SilBoard.arm(tick_period_us=2000) as board:
+    with SilBoard.arm(tick_period_us=1840 + compute) as board:
         board.run(0.5)
         assert board.stats().overruns == 0
+    # Between the bus time and the tick time: every tick overruns, as the compute
+    # estimate says it would on the ESP32; on bus time alone none did.
+    between = 1840 + compute // 2
+    for charged, overrun_every_tick in ((None, True), (0, False)):
+        with SilBoard.arm(tick_period_us=between, compute_us_per_tick=charged) as board:
+            board.run(0.2)
+            s = board.stats()
+            assert s.overruns == (s.ticks if overrun_every_tick else 0)
     with SilBoard.arm(tick_period_us=1500) as board:
         board.run(0.2)
         assert board.stats().overruns == board.stats().ticks
+
+
+@pytest.mark.parametrize("native_bus", [True, False])
+def test_the_compute_estimate_is_charged_once_a_tick_and_reported(native_bus: bool) -> None:
+    """The C++ link and its Python reference charge it alike; TELEMETRY reports it in the
+    tick time beside the bus time, and a long tick carries the clock into the next one."""
+    compute = 500
+    period = 2000  # 1840 us of bus time + 500: each tick 340 us too long
+    with SilBoard.arm(
+        tick_period_us=period, compute_us_per_tick=compute, native_bus=native_bus,
+        telemetry_divider=1,
+    ) as board:  # fmt: skip
+        host = HostEnd(board)
+        board.step(10)
+        t = [x for x in host.messages() if isinstance(x, m.Telemetry)][-1]
+        assert t.tick_time_us == t.bus_time_us + compute == 1840 + compute
+        s = board.stats()
+        assert s.overruns == s.ticks and s.late_ticks == 0
+        assert s.mean_tick_us == pytest.approx(s.mean_bus_us + compute)
+        with pytest.raises(ValueError):
+            SilBoard.arm(compute_us_per_tick=-1)

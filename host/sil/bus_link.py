@@ -21,7 +21,7 @@ from aharobot.sim.bus_mirror import BusMirror
 
 from .binding import Binding, NativeObject
 
-ABI_VERSION = 1
+ABI_VERSION = 2
 NO_BUS_BYTE_US = 10.0  # a board without servos (the lift role): 1 Mbaud, 10 bits a byte
 
 _TRANSACT = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t)
@@ -62,6 +62,8 @@ _library = Binding(
         "aha_simbus_read": (_SIZE, [_P, ctypes.c_void_p, _SIZE, ctypes.c_uint32]),
         "aha_simbus_flush": (None, [_P]),
         "aha_simbus_begin": (None, [_P, ctypes.c_int64]),
+        "aha_simbus_begin_tick": (None, [_P, ctypes.c_int64]),
+        "aha_simbus_set_compute_us": (None, [_P, ctypes.c_uint32]),
         "aha_simbus_clock_now": (ctypes.c_uint32, [_P]),
         "aha_simbus_elapsed_us": (ctypes.c_double, [_P]),
         "aha_simbus_fast_count": (ctypes.c_uint64, [_P]),
@@ -168,6 +170,11 @@ class NativeBusLink(NativeObject):
     def elapsed_us(self) -> float:
         """Bus time of the link so far: requests, replies and waited-out timeouts."""
         return float(self._lib.aha_simbus_elapsed_us(self.handle))
+
+    def set_compute_us(self, us: int) -> None:
+        """The firmware's compute time charged to the board clock once per tick (an estimate,
+        `compute_estimate`): the ticks started by `aha_board_tick_at`."""
+        self._lib.aha_simbus_set_compute_us(self.handle, us)
 
     @property
     def fast_count(self) -> int:

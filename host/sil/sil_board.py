@@ -38,6 +38,7 @@ from aharobot.sim.rail import EDGE_DTYPE, SimRail
 
 from .binding import Binding, NativeObject
 from .bus_link import NativeBusLink
+from .compute_estimate import compute_us_per_tick as estimated_compute_us
 
 ABI_VERSION = 2
 TICK_PERIOD_US = 15_000  # the upstream firmware's period; 1/66 s is not a whole number of us
@@ -366,7 +367,10 @@ class SilBoard(NativeObject):
         rails: Sequence[Any] = (),
         lift_home_on_start: bool = True,
         native_bus: bool = True,
+        compute_us_per_tick: int | None = None,
     ) -> None:
+        """`compute_us_per_tick`: the firmware's compute time charged to each tick's clock
+        (None: the role's ESTIMATE for the ESP32, `compute_estimate`; 0: bus time only)."""
         if role not in ROLES:
             raise ValueError(f"role must be one of {sorted(ROLES)}: {role!r}")
         if watchdog_action not in WATCHDOG_ACTIONS:
@@ -404,6 +408,16 @@ class SilBoard(NativeObject):
             if native_bus
             else None
         )
+        self.compute_us_per_tick = (
+            estimated_compute_us(role) if compute_us_per_tick is None else int(compute_us_per_tick)
+        )
+        if self.compute_us_per_tick < 0:
+            raise ValueError(f"compute_us_per_tick must be >= 0: {self.compute_us_per_tick}")
+        if self._bus_link is not None:
+            self._bus_link.set_compute_us(self.compute_us_per_tick)
+        # The Python reference link charges it as SimBus::begin_tick does.
+        self._compute_due = 0
+        self._start_read = False
         self._epoch_elapsed = 0.0
         self._clock_us = self._epoch_us
         self._time_us = self._epoch_us  # simulation time when there is no plant
@@ -457,6 +471,12 @@ class SilBoard(NativeObject):
             link.flush()
 
         def clock_now(_user: int) -> int:
+            if self._compute_due:  # charged at the tick's first read after its start time
+                if self._start_read:
+                    self._start_read = False
+                else:
+                    self._epoch_us += self._compute_due
+                    self._compute_due = 0
             now = self._epoch_us + int(link.elapsed_us - self._epoch_elapsed)
             if now > self._clock_us:
                 self._clock_us = now
@@ -551,6 +571,7 @@ class SilBoard(NativeObject):
             # (host commands, an overrun) has carried the clock past it.
             self._epoch_us = max(t_k, self._clock_us)
             self._epoch_elapsed = link.elapsed_us
+            self._compute_due, self._start_read = self.compute_us_per_tick, True
             for axis_edges in self._edges:
                 axis_edges.clear()
             if self._bus_link is not None:
@@ -614,6 +635,7 @@ class SilBoard(NativeObject):
             return
         self._epoch_us = max(self.time_us, self._clock_us)
         self._epoch_elapsed = self._link.elapsed_us
+        self._compute_due = 0
         data = bytes(data)
         self._lib.aha_board_host_bytes(self.handle, data, len(data))
 

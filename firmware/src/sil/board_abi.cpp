@@ -284,12 +284,12 @@ AHA_EXPORT void aha_board_tick(void* h, uint32_t now_us) {
 }
 
 // On a sim bus: the tick at simulation time t_us (the board clock starts there, or later
-// if earlier bus work carried it past), then the tick.
+// if earlier bus work carried it past), then the tick, with the bus's compute time charged.
 AHA_EXPORT void aha_board_tick_at(void* h, int64_t t_us) {
   app::Board* b = board_of(h);
   if (b == nullptr) return;
   sil::SimBus* bus = static_cast<Handle*>(h)->bus;
-  if (bus != nullptr) bus->begin(t_us);
+  if (bus != nullptr) bus->begin_tick(t_us);
   b->tick(static_cast<uint32_t>(t_us & 0xFFFFFFFF));
 }
 

@@ -92,9 +92,24 @@ size_t SimBus::read(uint8_t* out, size_t max, uint32_t timeout_us) {
 void SimBus::begin(int64_t t_us) {
   epoch_us_ = std::max(t_us, clock_us_);
   epoch_elapsed_ = elapsed_us();
+  compute_due_ = 0;
+}
+
+void SimBus::begin_tick(int64_t t_us) {
+  begin(t_us);
+  compute_due_ = compute_us_;
+  start_read_ = true;
 }
 
 uint32_t SimBus::clock_now() {
+  if (compute_due_ != 0) {
+    if (start_read_) {
+      start_read_ = false;
+    } else {
+      epoch_us_ += compute_due_;
+      compute_due_ = 0;
+    }
+  }
   const int64_t now = epoch_us_ + static_cast<int64_t>(elapsed_us() - epoch_elapsed_);
   if (now > clock_us_) clock_us_ = now;
   return static_cast<uint32_t>(clock_us_ & 0xFFFFFFFF);
@@ -213,7 +228,7 @@ void SimBus::finish(size_t request_bytes, double now) {
 using aha::sil::SimBus;
 
 // Bumped on any change of a signature or struct below.
-AHA_EXPORT uint32_t aha_simbus_abi_version(void) { return 1u; }
+AHA_EXPORT uint32_t aha_simbus_abi_version(void) { return 2u; }
 AHA_EXPORT size_t aha_simbus_mirror_size(void) { return sizeof(aha_simbus_mirror); }
 
 // The register map and instruction codes this file assumes, for the tests:
@@ -288,6 +303,15 @@ AHA_EXPORT void aha_simbus_flush(void* h) {
 
 AHA_EXPORT void aha_simbus_begin(void* h, int64_t t_us) {
   if (h != nullptr) static_cast<SimBus*>(h)->begin(t_us);
+}
+
+AHA_EXPORT void aha_simbus_begin_tick(void* h, int64_t t_us) {
+  if (h != nullptr) static_cast<SimBus*>(h)->begin_tick(t_us);
+}
+
+// The firmware's estimated compute time per tick, charged by begin_tick (0: none).
+AHA_EXPORT void aha_simbus_set_compute_us(void* h, uint32_t us) {
+  if (h != nullptr) static_cast<SimBus*>(h)->set_compute_us(us);
 }
 
 AHA_EXPORT uint32_t aha_simbus_clock_now(void* h) {

@@ -69,6 +69,12 @@ class SimBus {
 
   // The board clock: the start of the work at `t_us` (a tick or host bytes), then now.
   void begin(int64_t t_us);
+  // The start of a tick at `t_us`: as begin, and the firmware's compute time of a tick
+  // (compute_us, an estimate for the ESP32) is charged to the clock once, at the tick's
+  // first read of the clock after its start time: as if it ran before its first request.
+  void begin_tick(int64_t t_us);
+  void set_compute_us(uint32_t us) { compute_us_ = us; }
+  uint32_t compute_us() const { return compute_us_; }
   uint32_t clock_now();
   double elapsed_us() const { return closed_ + t_; }
 
@@ -103,6 +109,9 @@ class SimBus {
   int64_t epoch_us_;
   double epoch_elapsed_ = 0.0;
   int64_t clock_us_;
+  uint32_t compute_us_ = 0;
+  uint32_t compute_due_ = 0;  // of this tick, not yet charged
+  bool start_read_ = false;   // the tick's start time is still to be read
   std::vector<uint8_t> reply_;
   std::vector<double> timeline_;
   std::vector<Arrival> arrivals_;
