@@ -6,10 +6,11 @@
 on simulated servos) behind a pseudo-terminal, started here with `--speed` (simulated
 seconds per wall second; the board answers at its next tick, 15 ms / speed). Each run
 starts every command once, in turn, as a new process (so a machine's load changes all
-alike), timed around `subprocess.run` after one warm-up start of each, with byte-code
-caching on as in an installed package (PYTHONDONTWRITEBYTECODE is dropped). Printed per
-command: the median wall time with the lowest and highest of the same runs, and its
-ratio to `python -c pass` (medians). Figures against the simulated board say so. A
+alike), after one warm-up start of each, with byte-code caching on as in an installed
+package (PYTHONDONTWRITEBYTECODE is dropped). Printed per command, for wall time and for
+the CPU time the process used (less disturbed when other processes share the cores):
+the median with the lowest and highest of the same runs and the spread, and the ratio
+of the medians to `python -c pass`'s. Figures against the simulated board say so. A
 benchmark, not a test.
 """
 
@@ -27,6 +28,7 @@ from pathlib import Path
 from aharobot.bench.timing import Runs
 
 READY_TIMEOUT_S = 300.0  # the first `aha sim` may build the firmware for this machine
+WARM_UP_TRIES = 3  # on a busy machine the board may answer its first HELLO late
 
 
 def commands(python: Path, aha: Path, port: Path) -> dict[str, list[str]]:
@@ -62,25 +64,47 @@ def start_board(aha: Path, link: Path, speed: float) -> subprocess.Popen[str]:
 TIMED_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 
-def time_here(argv: list[str]) -> float:
+def time_here(argv: list[str]) -> tuple[float, float]:
+    """Wall time of one start of `argv`, and the CPU time (user + system) it used."""
     start = time.perf_counter()
-    done = subprocess.run(
-        argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=TIMED_ENV
+    child = subprocess.Popen(
+        argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=TIMED_ENV
     )
+    assert child.stderr is not None
+    errors = child.stderr.read()
+    _, status, usage = os.wait4(child.pid, 0)
     elapsed = time.perf_counter() - start
-    if done.returncode != 0:
-        raise SystemExit(f"cli_start: {' '.join(argv)} failed: {done.stderr.strip()}")
-    return elapsed
+    child.returncode = os.waitstatus_to_exitcode(status)  # reaped here, not by Popen
+    child.stderr.close()
+    if child.returncode != 0:
+        text = errors.decode(errors="replace").strip()
+        raise SystemExit(f"cli_start: {' '.join(argv)} failed: {text}")
+    return elapsed, usage.ru_utime + usage.ru_stime
 
 
-def time_interleaved(cases: dict[str, list[str]], runs: int) -> dict[str, Runs]:
-    for argv in cases.values():  # warm-up: page cache, .pyc files
-        time_here(argv)
-    times: dict[str, list[float]] = {name: [] for name in cases}
+def time_interleaved(
+    cases: dict[str, list[str]], runs: int
+) -> tuple[dict[str, Runs], dict[str, Runs]]:
+    """Wall and CPU time of each case over `runs` interleaved starts."""
+    for argv in cases.values():  # warm-up: page cache, .pyc files (and a board just started)
+        for attempt in range(WARM_UP_TRIES):
+            try:
+                time_here(argv)
+                break
+            except SystemExit:
+                if attempt == WARM_UP_TRIES - 1:
+                    raise
+    wall: dict[str, list[float]] = {name: [] for name in cases}
+    cpu: dict[str, list[float]] = {name: [] for name in cases}
     for _ in range(runs):
         for name, argv in cases.items():
-            times[name].append(time_here(argv))
-    return {name: Runs.of(values) for name, values in times.items()}
+            w, c = time_here(argv)
+            wall[name].append(w)
+            cpu[name].append(c)
+    return (
+        {name: Runs.of(v) for name, v in wall.items()},
+        {name: Runs.of(v) for name, v in cpu.items()},
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -103,7 +127,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             cases = commands(python, aha, link)
             runs = max(1, args.runs)
-            results = time_interleaved(cases, runs)
+            wall, cpu = time_interleaved(cases, runs)
         finally:
             sim.terminate()
             sim.wait(timeout=10)
@@ -112,12 +136,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"`aha estop` against `aha sim --speed {args.speed:g}` (simulated arm board, "
         f"replies within 15 ms / {args.speed:g} = {15 / args.speed:.1f} ms)"
     )
-    print(f"  {'command':30s} {'median ms':>9s} {'lowest..highest ms':>19s} {'x pass':>7s}")
-    base = results["python -c pass"].median
-    for name, r in results.items():
-        span = f"{1e3 * r.low:.1f}..{1e3 * r.high:.1f}"
-        print(f"  {name:30s} {1e3 * r.median:9.1f} {span:>19s} {r.median / base:7.2f}")
-    print(f"  ({os.cpu_count()} CPUs; the ratio is the median over the median of python -c pass)")
+    for title, results in (("wall time", wall), ("CPU time (user + system)", cpu)):
+        base = results["python -c pass"].median
+        print(f"{title}, ms; x pass = median / median of python -c pass:")
+        for name, r in results.items():
+            scaled = Runs.of([1e3 * v for v in r.values])
+            print(f"  {name:30s} {r.median / base:5.2f} x pass  {scaled.text('.1f', ' ms')}")
+    print(f"  ({os.cpu_count()} CPUs)")
     return 0
 
 

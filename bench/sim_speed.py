@@ -12,11 +12,13 @@ Boards:
   other joints find no servo at start-up and stay off; the firmware reads and drives only
   the servos it found.
 
-Each run is `--seconds` of simulated time on a fresh board. Reported per board: the runs,
-the median real-time factor and its spread (lowest and highest) over those same runs,
-the median wall time of one tick over all their ticks, and the real-time factor on this
-process's CPU time (simulated s / CPU s, median over the runs): the last two are the
-figures least disturbed when other processes share the cores and pre-empt this one.
+Each run is `--seconds` of simulated time on a fresh board. Reported per board, each
+figure from the same runs as its median with the lowest and highest run and the spread:
+the real-time factor on wall-clock time (simulated s / wall s), the same on this
+process's CPU time (simulated s / CPU s), and the median wall time of one tick in each
+run. The CPU-time factor and the median tick are the figures least disturbed when other
+processes share the cores and pre-empt this one; the wall-clock factor is what a user
+waits for.
 
 With `--esp32`, each board's line also gives an ESTIMATE of the firmware's compute per
 tick on the ESP32 (`bench.firmware_cost`: callgrind instruction counts scaled to a
@@ -34,6 +36,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from aharobot.bench.timing import Runs
 from aharobot.protocol import messages as m
 from aharobot.sil.control_core import RAD_PER_COUNT
 from aharobot.sil.sil_board import TICK_PERIOD_US, HostEnd, SilBoard, joint_targets
@@ -58,6 +61,7 @@ class Run:
     cpu_s: float
     tick_wall_s: list[float]
     bus_us_per_tick: float
+    compute_us_per_tick: int
 
     @property
     def real_time_factor(self) -> float:
@@ -68,13 +72,11 @@ class Run:
 class SpeedResult:
     name: str
     n_servos: int
-    runs: int
-    median_rtf: float
-    min_rtf: float
-    max_rtf: float
-    median_tick_us: float
-    median_cpu_rtf: float
-    bus_us_per_tick: float  # simulated bus traffic per tick
+    wall_rtf: Runs  # simulated s / wall s, per run
+    cpu_rtf: Runs  # simulated s / CPU s of this process, per run
+    tick_us: Runs  # median wall time of one tick, per run
+    bus_us_per_tick: float  # simulated bus traffic per tick (the same in every run)
+    compute_us_per_tick: int  # the SIL's ESTIMATE of the ESP32's compute, charged per tick
 
 
 def started_board(spec: BoardSpec, role: str = "arm") -> tuple[SilBoard, HostEnd, list[int]]:
@@ -113,22 +115,20 @@ def measure(spec: BoardSpec, seconds: float) -> Run:
         tick_wall.append(time.perf_counter() - t0)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
     bus_us = (bus.bus_time_us - bus_before) / ticks
+    simulated_s = ticks * sil.tick_period_us * 1e-6
     sil.close()
-    return Run(ticks * sil.tick_period_us * 1e-6, wall, cpu, tick_wall, bus_us)
+    return Run(simulated_s, wall, cpu, tick_wall, bus_us, sil.compute_us_per_tick)
 
 
 def summarise(name: str, spec: BoardSpec, runs: Sequence[Run]) -> SpeedResult:
-    factors = [r.real_time_factor for r in runs]
     return SpeedResult(
         name,
         len(spec.servo_ids),
-        len(runs),
-        statistics.median(factors),
-        min(factors),
-        max(factors),
-        statistics.median(t for r in runs for t in r.tick_wall_s) * 1e6,
-        statistics.median(r.simulated_s / r.cpu_s for r in runs),
+        Runs.of([r.real_time_factor for r in runs]),
+        Runs.of([r.simulated_s / r.cpu_s for r in runs]),
+        Runs.of([statistics.median(r.tick_wall_s) * 1e6 for r in runs]),
         statistics.median(r.bus_us_per_tick for r in runs),
+        runs[0].compute_us_per_tick,
     )
 
 
@@ -156,21 +156,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             for (name, _), kind in zip(boards, ("arm", "joint"), strict=True):
                 cost = firmware_cost.measure(kind)
-                compute[name] = f"  ESP32 compute ESTIMATE {cost.esp32_us_per_tick:4.0f} us/tick"
+                compute[name] = f" (measured now: {cost.esp32_us_per_tick:.0f} us/tick)"
         except firmware_cost.FirmwareCostError as exc:
             print(f"sim_speed: {exc}", file=sys.stderr)
             return 2
     print("SIL board: the firmware compiled for the host driving the simulated servos, "
           "15 ms ticks, telemetry every tick.")
     print(f"{args.runs} runs of {args.seconds:g} simulated s per board; real-time factor = "
-          "simulated s / wall s.")
+          "simulated s / wall s (wall clock) or / CPU s (this process).")
     for r in run(boards, args.seconds, args.runs):
-        print(
-            f"{r.name:>20} ({r.n_servos:2d} servos): median {r.median_rtf:5.0f}x "
-            f"(runs {r.min_rtf:.0f}x-{r.max_rtf:.0f}x)  median tick {r.median_tick_us:6.1f} us "
-            f"(= {TICK_PERIOD_US / r.median_tick_us:4.0f}x)  on CPU time {r.median_cpu_rtf:5.0f}x  "
-            f"bus traffic {r.bus_us_per_tick:5.0f} us/tick{compute[r.name]}"
-        )
+        print(f"{r.name} ({r.n_servos} servos): bus traffic {r.bus_us_per_tick:.0f} us/tick, "
+              f"compute ESTIMATE charged {r.compute_us_per_tick} us/tick{compute[r.name]}")
+        print(f"  real-time factor, wall clock: {r.wall_rtf.text('.0f', 'x')}")
+        print(f"  real-time factor, CPU time:   {r.cpu_rtf.text('.0f', 'x')}")
+        print(f"  median tick (wall):           {r.tick_us.text('.1f', ' us')} = "
+              f"{TICK_PERIOD_US / r.tick_us.median:.0f}x")
     return 0
 
 

@@ -66,3 +66,29 @@ def test_sim_rate_option() -> None:
         tick_period_of(0.0)
     with SilBoard.arm(tick_period_us=tick_period_of(200.0)) as board:
         assert board.tick_period_us == FAST_PERIOD_US
+
+
+
+def test_aha_sim_paces_on_the_tick_period_set_at_run_time() -> None:
+    """`aha sim`'s server moves its (wall-paced) time by each board's tick period as it is
+    now: an arm at 15 ms beside a lift at 5 ms, then the arm set to 5 ms at run time."""
+    from aharobot.sil.serve import BoardServer
+
+    with SilBoard.arm() as arm, SilBoard.lift() as lift:
+        server = BoardServer([("left_arm", arm), ("lift", lift)])
+        try:
+            arm_start_us, lift_ticks = arm.time_us, lift.stats().ticks
+            for _ in range(6):
+                server.step()
+            assert server.time_us == 30_000 == arm.time_us - arm_start_us
+            assert lift.stats().ticks - lift_ticks == 6
+            host = HostEnd(arm)
+            assert isinstance(reply_to(host, m.SetTickRate(tick_period_us=FAST_PERIOD_US)), m.Ack)
+            ticks, start_us, arm_us = arm.stats().ticks, server.time_us, arm.time_us
+            for _ in range(30):
+                server.step()
+            assert server.time_us - start_us == 30 * FAST_PERIOD_US == arm.time_us - arm_us
+            assert arm.stats().ticks - ticks == 30
+            assert server.period_us == FAST_PERIOD_US
+        finally:
+            server.close()

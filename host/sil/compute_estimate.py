@@ -21,7 +21,7 @@ CPI = 1.5  # assumption: cycles per instruction on the LX6
 # x86-64 instructions per tick of the firmware's own work, measured by
 # `python -m aharobot.bench.firmware_cost --board ROLE` (200-300 ticks under callgrind).
 # The lift board's step generation was not measured: it is charged nothing.
-FIRMWARE_INSTRUCTIONS_PER_TICK: dict[str, int] = {"arm": 41_900, "head": 12_000}
+FIRMWARE_INSTRUCTIONS_PER_TICK: dict[str, int] = {"arm": 41_900, "head": 12_500}
 
 
 def esp32_us(x86_instructions: float) -> float:

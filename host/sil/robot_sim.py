@@ -269,10 +269,11 @@ class RobotServer(BoardServer):
         super().__init__(devices, links)
         self.base = base
 
-    def step(self) -> None:
-        super().step()
+    def step(self) -> int:
+        moved_us = super().step()
         if self.base is not None:
-            self.base.advance(self.period_us * 1e-6)
+            self.base.advance(moved_us * 1e-6)
+        return moved_us
 
     def close(self) -> None:
         super().close()

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
-import math
 import os
 import random
 import signal
@@ -104,10 +103,6 @@ class BoardServer:
     ) -> None:
         if not devices:
             raise ValueError("no boards to serve")
-        # Boards of different tick periods (an arm at 15 ms, a lift at 5 ms) run on the
-        # common base period, each one every period / base steps.
-        self.period_us = math.gcd(*(device.tick_period_us for _, device in devices))
-        self._every = [device.tick_period_us // self.period_us for _, device in devices]
         self.names = [name for name, _ in devices]
         self.devices = [device for _, device in devices]
         padded = list(links) + [None] * (len(devices) - len(links))
@@ -119,20 +114,35 @@ class BoardServer:
             self.close()
             raise
         self.ticks = 0
+        # Simulated time, and when each board's next tick is due: boards of different tick
+        # periods (an arm at 15 ms, a lift at 5 ms) and periods changed at run time
+        # (SET_TICK_RATE) each tick on their own period.
+        self.time_us = 0
+        self._due_us = [0] * len(self.devices)
 
-    def step(self) -> None:
-        """One base period: each board due gets host bytes in, its tick, host bytes out."""
-        for device, endpoint, every in zip(self.devices, self.endpoints, self._every, strict=True):
-            if self.ticks % every:
+    @property
+    def period_us(self) -> int:
+        """The shortest tick period of the boards now."""
+        return min(device.tick_period_us for device in self.devices)
+
+    def step(self) -> int:
+        """Each board due now gets host bytes in, its tick, host bytes out; then the time
+        moves on to the next tick due. Returns the simulated us it moved on."""
+        now = self.time_us
+        for k, (device, endpoint) in enumerate(zip(self.devices, self.endpoints, strict=True)):
+            if self._due_us[k] > now:
                 continue
             incoming = endpoint.read()
             if incoming:
                 device.write_host(incoming)
-            device.step()
+            device.step()  # one tick and one tick period of the plant, the period it has now
+            self._due_us[k] = now + device.tick_period_us
             outgoing = device.read_host()
             if outgoing:
                 endpoint.write(outgoing)
         self.ticks += 1
+        self.time_us = min(self._due_us)
+        return self.time_us - now
 
     def run(self, speed: float = 1.0, should_stop: Callable[[], bool] = lambda: False) -> None:
         """Step forever (until `should_stop`), `speed` simulated seconds per wall second;
@@ -141,7 +151,7 @@ class BoardServer:
         while not should_stop():
             self.step()
             if speed > 0:
-                due = start + self.ticks * self.period_us * 1e-6 / speed
+                due = start + self.time_us * 1e-6 / speed
                 delay = due - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)

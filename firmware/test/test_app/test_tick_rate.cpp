@@ -87,3 +87,53 @@ TEST_CASE("SET_TICK_RATE on a lift board: not supported") {
   CHECK(fake::error_code(rig.send(proto::SetTickRate{5000})) == proto::ErrorCode::kNotSupported);
   CHECK(b.tick_period_us() == before);
 }
+
+namespace {
+
+// TELEMETRY frames during `span_us` after SET_TELEMETRY{divider} at 15 ms ticks, then
+// SET_TICK_RATE to `period_us`.
+size_t telemetry_frames(uint8_t divider, uint32_t period_us, uint32_t span_us) {
+  Rig rig;
+  app::Board& b = rig.make();
+  REQUIRE(fake::is_ack(rig.send(proto::SetTelemetry{divider, 0}), proto::MsgId::kSetTelemetry));
+  if (period_us != b.tick_period_us()) {
+    REQUIRE(fake::is_ack(rig.send(proto::SetTickRate{period_us}), proto::MsgId::kSetTickRate));
+  }
+  rig.host.take();
+  rig.ticks(static_cast<int>(span_us / period_us));
+  return fake::Host::count(rig.host.take(), proto::MsgId::kTelemetry);
+}
+
+// Ticks from the gripper's servo going silent until its joint faults (no valid reading),
+// at `period_us` set at run time (the board's fault_ticks is given at 15 ms).
+int ticks_to_fault(uint32_t period_us) {
+  Rig rig;
+  app::Board& b = rig.make_unwatched();
+  rig.ticks(3);
+  if (period_us != b.tick_period_us()) {
+    REQUIRE(fake::is_ack(rig.send(proto::SetTickRate{period_us}), proto::MsgId::kSetTickRate));
+  }
+  rig.ticks(3);
+  rig.bus[15].mute = true;
+  for (int n = 1; n <= 100; ++n) {
+    rig.ticks(1);
+    if ((b.joint_fault(5) & proto::joint_fault::kServoTimeout) != 0) return n;
+  }
+  return -1;
+}
+
+}  // namespace
+
+TEST_CASE("TELEMETRY keeps its period in seconds when SET_TICK_RATE changes the tick") {
+  const uint32_t span_us = 600000;
+  CHECK(telemetry_frames(1, 15000, span_us) == 40);
+  CHECK(telemetry_frames(1, 5000, span_us) == 40);  // every 3rd tick
+  CHECK(telemetry_frames(2, 5000, span_us) == 20);  // every 6th
+  CHECK(telemetry_frames(0, 5000, span_us) == 0);   // off stays off
+}
+
+TEST_CASE("a silent servo faults its joint after the same time at 15 ms and 5 ms ticks") {
+  const int slow = ticks_to_fault(15000);
+  CHECK(slow == app::BoardOptions{}.fault_ticks);
+  CHECK(ticks_to_fault(5000) == 3 * slow);
+}

@@ -254,10 +254,11 @@ void Board::on_set_tick_rate(const proto::Header& h, const proto::SetTickRate& m
   }
   uint8_t bad = 0;
   if (!check_table(servo_.table(), p, &bad).ok()) return host_.error(h, ErrorCode::kInconsistent, 0);
+  telemetry_.set_period(period_us_, p);
   period_us_ = p;
   servo_.set_period(p);
   Text t;
-  t.s("tick period ").u(p).s(" us");
+  t.s("tick period ").u(p).s(" us, telemetry every ").u(telemetry_.divider()).s(" ticks");
   host_.log(LogLevel::kInfo, t);
   host_.ack(h);
 }

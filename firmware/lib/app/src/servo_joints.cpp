@@ -77,6 +77,7 @@ ServoJoints::ServoJoints(servo::Transport& link, const servo::BusConfig& bus, Cl
       watchdog_(watchdog),
       clock_(clock),
       period_us_(period_us),
+      fault_us_(static_cast<uint32_t>(fault_ticks) * period_us),
       fault_ticks_(fault_ticks),
       health_reads_(false),
       health_every_(ticks_for(kHealthReadIntervalUs, period_us, 1u, 0xFFFFu)),
@@ -133,6 +134,8 @@ bool ServoJoints::restore_defaults(proto::BoardRole role) {
 
 void ServoJoints::set_period(uint32_t period_us) {
   period_us_ = period_us;
+  fault_ticks_ = static_cast<uint8_t>(ticks_for(fault_us_, period_us, 1u, 0xFFu));
+  servos_.set_fault_ticks(fault_ticks_);
   health_every_ = ticks_for(kHealthReadIntervalUs, period_us, 1u, 0xFFFFu);
   health_wait_ = 0;
   for (uint8_t j = 0; j < table_.count; ++j) configure_controller(j);

@@ -41,9 +41,11 @@ class ServoJoints final : public JointGroup {
   const ServoSet& servos() const { return servos_; }
   ServoSet& servos() { return servos_; }
   void set_health_reads(bool on) { health_reads_ = on; }
-  // A new tick period (every joint disabled): the controllers and the health read interval
+  // A new tick period (every joint disabled): the controllers, the health read interval and
+  // the missing-reading run that faults a joint (fault_ticks at the first period: a time)
   // are derived again from it.
   void set_period(uint32_t period_us);
+  uint8_t fault_ticks() const { return fault_ticks_; }
   // Ticks between two health reads at the current tick period.
   uint32_t health_read_ticks() const { return health_every_; }
 
@@ -106,7 +108,8 @@ class ServoJoints final : public JointGroup {
   StreamWatchdog& watchdog_;
   Clock& clock_;
   uint32_t period_us_;
-  uint8_t fault_ticks_;
+  uint32_t fault_us_;  // how long readings may be missing before a joint faults
+  uint8_t fault_ticks_;  // that time in ticks at the current period (at least 1)
   bool health_reads_;
   uint32_t health_every_;  // ticks between health reads (kHealthReadIntervalUs)
   uint32_t health_wait_;   // ticks since the last one

@@ -56,6 +56,7 @@ class ServoSet {
   // CLEAR_FAULT's probe of a missing servo: on failure it is told PWM 0 and torque off
   // (read back, as at start-up), since it may hear the bus and is never written again.
   bool reprobe(ServoRun& s);
+  void set_fault_ticks(uint8_t ticks) { fault_ticks_ = ticks; }
 
   // One SYNC_READ of every present servo's position; logs servos dropping out and back.
   void read_positions();

@@ -1,5 +1,6 @@
 #include "telemetry.hpp"
 
+#include "app_config.hpp"
 #include "board_common.hpp"
 
 namespace aha {
@@ -15,6 +16,12 @@ void TelemetrySender::configure(uint8_t divider, uint16_t health_period_ms, uint
   divider_ = divider;
   health_period_ms_ = health_period_ms;
   last_health_us_ = now_us - static_cast<uint32_t>(health_period_ms) * 1000u;
+}
+
+void TelemetrySender::set_period(uint32_t old_period_us, uint32_t new_period_us) {
+  if (divider_ == 0) return;
+  const uint32_t every_us = static_cast<uint32_t>(divider_) * old_period_us;
+  divider_ = static_cast<uint8_t>(ticks_for(every_us, new_period_us, 1u, 0xFFu));
 }
 
 void TelemetrySender::send_telemetry(uint32_t tick, uint32_t now_us, uint16_t status,

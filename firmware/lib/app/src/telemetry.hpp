@@ -25,6 +25,10 @@ class TelemetrySender {
 
   // SET_TELEMETRY: the first SERVO_HEALTH goes out at the next tick.
   void configure(uint8_t divider, uint16_t health_period_ms, uint32_t now_us);
+  // A new tick period: the divider changes so that TELEMETRY keeps its period in time
+  // (the nearest whole number of ticks, 1-255), and with it the link load.
+  void set_period(uint32_t old_period_us, uint32_t new_period_us);
+  uint8_t divider() const { return divider_; }
   bool health_on() const { return health_period_ms_ != 0; }
 
   void send_telemetry(uint32_t tick, uint32_t now_us, uint16_t status, JointGroup* const* groups,
