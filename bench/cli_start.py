@@ -130,7 +130,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             wall, cpu = time_interleaved(cases, runs)
         finally:
             sim.terminate()
-            sim.wait(timeout=10)
+            try:
+                sim.wait(timeout=30)
+            except subprocess.TimeoutExpired:  # a busy machine: do not leave it running
+                sim.kill()
+                sim.wait()
     print(
         f"CLI start-up of {aha}, {runs} runs per command, interleaved;\n"
         f"`aha estop` against `aha sim --speed {args.speed:g}` (simulated arm board, "

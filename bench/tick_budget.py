@@ -14,11 +14,12 @@ reply bytes at 1 Mbps, each reply's latency, waited-out timeouts), so
   `bench.firmware_cost`); on an ESP32 the board measures the real figure and reports it.
 
 The highest rate is 1 / (largest tick time); it is then checked by running the SIL at
-that period (no overrun expected) and 5 % below it (every tick overruns). The rate the
-bus alone would allow is printed beside it. Also reported, from the same runs: the SIL
-real-time factor (simulated seconds per wall second) and the wall time per tick on this
-machine, each as the median with the lowest and highest run and the spread; the
-simulated figures are those of the first run, and whether every run gave the same.
+that period (no overrun expected) and 5 % below it (the longest ticks, those with the
+health read, overrun). The rate the bus alone would allow is printed beside it. Also
+reported, from the same runs: the SIL real-time factor (simulated seconds per wall
+second) and the wall time per tick on this machine, each as the median with the lowest
+and highest run and the spread; the simulated figures are those of the first run, and
+whether every run gave the same.
 
 Run: python -m aharobot.bench.tick_budget [--seconds 10] [--runs 3] [--json]
 """

@@ -499,7 +499,8 @@ class Board:
 
     def set_tick_rate(self, rate_hz: float) -> None:
         """The joint loop's tick rate (SET_TICK_RATE; every joint must be off). The board
-        refuses a rate its servo bus cannot serve (ERROR out_of_range)."""
+        refuses a rate its servo bus cannot serve (ERROR out_of_range); TELEMETRY keeps its
+        period in time (the board changes the divider to the nearest whole tick)."""
         period_us = round(1e6 / rate_hz)
         self._command(m.SetTickRate(tick_period_us=period_us))
         self._info = replace(self.info, tick_period_us=period_us)
