@@ -56,12 +56,12 @@ if TYPE_CHECKING:
     import logging
 
 
-
 def _log() -> logging.Logger:
     """This module's logger; `logging` is imported on the first line logged (start-up)."""
     import logging
 
     return logging.getLogger(__name__)
+
 
 DEFAULT_RETRIES = 2
 HELLO_RETRIES = 4  # an ESP32 that was reset by opening its port needs a moment to boot

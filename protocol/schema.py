@@ -56,6 +56,8 @@ class SchemaError(ValueError):
     """The schema file breaks one of the rules in protocol/README.md."""
 
 
+# The specs are NamedTuples (immutable records): every `aha` command unpickles them at
+# start-up, and a NamedTuple costs half a frozen dataclass to define.
 class ScalarType(NamedTuple):
     name: str
     fmt: str  # struct format character (little-endian is added by users)

@@ -6,7 +6,8 @@ bus). The simulator owns time. One `step()`:
 
 1. the firmware tick runs once at t_k; its servo transport callbacks go to the virtual
    bus (`SimulatedBoard.transact`), and the board clock advances by the bus time the
-   bus charges (request bytes, reply latencies, reply bytes, waited-out timeouts);
+   bus charges (request bytes, reply latencies, reply bytes, waited-out timeouts) and
+   by the ESTIMATED compute time of a tick on the ESP32 (`compute_estimate`), once;
 2. the plant advances by one tick period to t_k+1.
 
 Host bytes go in with `write_host` (handled at once, at the current board time) and
