@@ -12,6 +12,11 @@ from aharobot.bench import experiments as ex
 from aharobot.bench import runner
 from aharobot.bench.session import Session, SimSetup
 from aharobot.calibration import run as cal
+from aharobot.calibration.limits import (
+    LIMIT_CYCLE_OK_COUNTS,
+    NOISE_ALLOWANCE_MAX_COUNTS,
+    bias_limit_counts,
+)
 from aharobot.config_file import load_config_file
 from aharobot.errors import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, BoardError, UsageError
 from aharobot.protocol import messages as m
@@ -125,6 +130,33 @@ def test_the_proposed_bias_removes_the_limit_cycle() -> None:
         assert trials[result.u_b] <= 2.0  # the proposal, re-checked
         assert result.u_b >= 1.25 * result.u_b_found
         assert result.headroom_pwm is not None and result.headroom_pwm > 0
+        # A noise-free reading rests still: the limit is the plain 2 counts.
+        assert result.noise_counts == 0.0
+        assert result.bias_limit_counts == LIMIT_CYCLE_OK_COUNTS
+
+
+def test_a_noisy_reading_widens_the_bias_limit_within_its_bound() -> None:
+    noise = 0.9  # per encoder, sigma
+    setup = SimSetup(seed=2, overrides={"encoder": {"noise_counts": noise}})
+    with Session.sim(setup) as session:
+        result = cal.run_calibration(session, "elbow", ["signs", "offsets", "stiction", "bias"])
+    # The reading is the mean of four floored encoders: sigma sqrt(noise^2 + 1/12) / 2.
+    expected = float(np.sqrt(noise**2 + 1.0 / 12.0) / 2.0)
+    assert result.noise_counts == pytest.approx(expected, rel=0.3)
+    assert result.bias_limit_counts == bias_limit_counts(result.noise_counts)
+    assert LIMIT_CYCLE_OK_COUNTS < result.bias_limit_counts
+    assert result.bias_limit_counts <= LIMIT_CYCLE_OK_COUNTS + NOISE_ALLOWANCE_MAX_COUNTS
+    trials = dict(result.bias_trials)
+    assert trials[0] > LIMIT_CYCLE_OK_COUNTS + NOISE_ALLOWANCE_MAX_COUNTS  # still a limit cycle
+    assert result.u_b is not None and trials[result.u_b] <= result.bias_limit_counts
+
+
+def test_the_bias_limit_grows_with_the_noise_up_to_its_bound() -> None:
+    assert bias_limit_counts(0.0) == LIMIT_CYCLE_OK_COUNTS
+    assert bias_limit_counts(-1.0) == LIMIT_CYCLE_OK_COUNTS
+    small = bias_limit_counts(0.1)
+    assert LIMIT_CYCLE_OK_COUNTS < small < bias_limit_counts(0.2)
+    assert bias_limit_counts(10.0) == LIMIT_CYCLE_OK_COUNTS + NOISE_ALLOWANCE_MAX_COUNTS
 
 
 def _assert_left_as_found(session: Session, before: m.JointConfig) -> None:

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 from aharobot.bench import experiments
 
-from .limits import LIMIT_CYCLE_OK_COUNTS, CalibrationError
+from .limits import CalibrationError, bias_limit_counts
 from .result import Calibration
 from .rig import JointRig
 
@@ -18,7 +18,8 @@ if TYPE_CHECKING:
 
 def measure_bias(session: Session, rig: JointRig, result: Calibration, kp: float | None) -> None:
     """Closed loop with the signs, offsets and u_s found, on a short square wave: the
-    smallest u_b whose limit cycle stays within 2 counts, then 25 % more, re-checked."""
+    smallest u_b whose limit cycle stays within 2 counts (more by the reading's noise at
+    rest, at most 2 more: limits.bias_limit_counts), then 25 % more, re-checked."""
     if rig.n == 1:
         result.notes.append("bias: one motor, no counter-drive")
         return
@@ -48,22 +49,25 @@ def measure_bias(session: Session, rig: JointRig, result: Calibration, kp: float
         rig.progress(f"{rig.joint}: u_b {u_b}: limit cycle {pp:.0f} counts p-p")
         return pp
 
+    limit = bias_limit_counts(result.noise_counts)
+    result.bias_limit_counts = limit
     ceiling = cfg.u_max // 2
     ladder = [0, 10, 20, 30, 40, 60, 80, 100, 130, 160, 200, 250, 300, 400]
     found = None
     for u_b in (b for b in ladder if b <= ceiling):
-        if limit_cycle(u_b) <= LIMIT_CYCLE_OK_COUNTS:
+        if limit_cycle(u_b) <= limit:
             found = u_b
             break
     if found is None:
         raise CalibrationError(
-            f"{rig.joint}: no bias up to {ceiling} PWM removed the limit cycle "
-            f"({result.bias_trials})"
+            f"{rig.joint}: no bias up to {ceiling} PWM kept the limit cycle within "
+            f"{limit:.2f} counts ({result.bias_trials})"
         )
     proposed = min(math.ceil(max(found, 10) * 1.25), ceiling)
-    if limit_cycle(proposed) > LIMIT_CYCLE_OK_COUNTS:
+    if limit_cycle(proposed) > limit:
         raise CalibrationError(
-            f"{rig.joint}: u_b {proposed} failed the re-check ({result.bias_trials})"
+            f"{rig.joint}: u_b {proposed} failed the re-check (limit {limit:.2f} counts; "
+            f"{result.bias_trials})"
         )
     result.u_b_found = found
     result.u_b = proposed

@@ -15,6 +15,15 @@ TOLERATED_FAULTS = m.JointFault.ENCODER_DISAGREE | m.JointFault.MOUNT_SIGN
 DRIVE_DEADLINE_S = 0.3  # each tick's MOTOR_DRIVE holds this long if the host falls silent
 
 LIMIT_CYCLE_OK_COUNTS = 2.01  # bias: p-p within 2 counts (+ float rounding) is no limit cycle
+# bias, on a noisy encoder: the joint's reading wanders by its own noise even with no limit
+# cycle, so the limit grows by NOISE_PP_PER_SIGMA times the noise a rest shows (sigma of
+# the reading; pure noise's largest p-p over the three judged 27-tick windows is 4-7 sigma
+# on a simulated four-encoder joint, 99th percentile 6.9), at most NOISE_ALLOWANCE_MAX_COUNTS:
+# a joint without enough bias hunts 10-50 counts, far beyond 2 + 2. A noise-free reading
+# is still at rest: the limit stays 2.01.
+NOISE_PP_PER_SIGMA = 6.0
+NOISE_ALLOWANCE_MAX_COUNTS = 2.0
+NOISE_REST_TICKS = 60  # torque off, before the steps: the reading's noise
 U_S_OF_BREAKAWAY = 0.88  # stiction: u_s, of the median breakaway sample
 GLIDE = 0.9  # backlash: u_o while the shaft moves, of what broke it loose (near sliding)
 STALL_TICKS = 20  # backlash: a shaft reading this long unchanged has stopped
@@ -22,6 +31,12 @@ STALL_TICKS = 20  # backlash: a shaft reading this long unchanged has stopped
 # or a reading flipping at a count boundary)
 BREAKAWAY_COUNTS = 2.0
 TURN_COUNTS = 5.0  # backlash: the joint turns this far between samples
+
+
+def bias_limit_counts(noise_counts: float) -> float:
+    """The bias step's limit cycle bound for a reading with this noise (sigma, counts)."""
+    allowance = NOISE_PP_PER_SIGMA * max(0.0, noise_counts)
+    return LIMIT_CYCLE_OK_COUNTS + min(NOISE_ALLOWANCE_MAX_COUNTS, allowance)
 
 
 class CalibrationError(AhaError):

@@ -35,6 +35,10 @@ def result_toml(session: Session, result: Calibration) -> str:
         trials = ", ".join(f"{u}: {pp:.0f}" for u, pp in result.bias_trials)
         lines.append(f"# bias trials (u_b: limit cycle p-p counts): {trials}")
         lines.append(
+            f"# reading noise at rest {result.noise_counts:.2f} counts (sigma): limit cycle "
+            f"accepted up to {result.bias_limit_counts:.2f} counts p-p"
+        )
+        lines.append(
             f"# u_b {result.u_b} (smallest passing {result.u_b_found} + 25 %), "
             f"headroom {result.headroom_pwm} PWM"
         )

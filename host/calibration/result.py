@@ -36,6 +36,8 @@ class Calibration:
     u_b: int | None = None
     u_b_found: int | None = None  # smallest bias that removed the limit cycle
     bias_trials: list[tuple[int, float]] = field(default_factory=list)  # (u_b, p-p counts)
+    noise_counts: float = 0.0  # the reading's noise at rest, sigma (bias step)
+    bias_limit_counts: float | None = None  # the limit cycle the bias step accepted
     headroom_pwm: int | None = None  # u_max - u_b - u_s: what the PID keeps
     breakaway_pwm: list[float] = field(default_factory=list)  # the joint's, in u_o, each sample
     wrap_margin_counts: float | None = None
@@ -84,6 +86,8 @@ class Calibration:
             "u_b": self.u_b,
             "u_b_found": self.u_b_found,
             "bias_trials": self.bias_trials,
+            "noise_counts": self.noise_counts,
+            "bias_limit_counts": self.bias_limit_counts,
             "headroom_pwm": self.headroom_pwm,
             "wrap_margin_counts": self.wrap_margin_counts,
             "notes": self.notes,

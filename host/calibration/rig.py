@@ -109,6 +109,22 @@ class JointRig:
             st = self.tick(stream)
         return st
 
+    def rest_noise(self, stream: Any, ticks: int) -> float:
+        """Torque off for `ticks`: the noise of the joint's reading (sigma, counts), from
+        its tick-to-tick changes (each motor's change in the joint frame, averaged as the
+        firmware averages the encoders), so a slow drift of the resting joint is not noise."""
+        st = self.release(stream, 1)
+        signs = [int(mc.mount) for mc in self.config.motors]
+        last = np.array(st.raw, dtype=float)
+        steps = []
+        for _ in range(ticks):
+            st = self.tick(stream)
+            now = np.array(st.raw, dtype=float)
+            moved = [s * wrap_counts(d) for s, d in zip(signs, now - last, strict=True)]
+            steps.append(np.mean(moved))
+            last = now
+        return float(np.std(steps) / np.sqrt(2.0)) if len(steps) > 1 else 0.0
+
     def raw(self) -> np.ndarray:
         assert self.state is not None
         return np.array(self.state.raw, dtype=float)

@@ -11,7 +11,7 @@ from ..errors import UsageError
 from ..units import COUNTS_PER_REV, RAD_PER_COUNT
 from .backlash import measure_backlash
 from .bias import measure_bias
-from .limits import STEPS, Limits
+from .limits import NOISE_REST_TICKS, STEPS, Limits
 from .result import Calibration, MotorResult
 from .rig import JointRig
 from .signs import measure_offsets, measure_signs
@@ -58,6 +58,8 @@ def run_calibration(
             board.telemetry_on(None),
         ):
             rig.release(stream, 3)
+            if "bias" in steps:
+                result.noise_counts = rig.rest_noise(stream, NOISE_REST_TICKS)
             for step in STEPS:
                 if step not in steps:
                     continue

@@ -159,6 +159,7 @@ class JointConfig(Structure):
         ("stiction", StictionLevelConfig),
         ("stall", StallConfig),
         ("q_filter_s", c_float),
+        ("hold_counts", c_float),
     ]
 
     def copy(self) -> JointConfig:
@@ -205,6 +206,7 @@ class JointTelemetry(Structure):
         ("stalled", c_bool),
         ("stuck", c_bool),
         ("u_s", c_float),
+        ("holding", c_bool),
     ]
 
 

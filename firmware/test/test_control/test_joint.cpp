@@ -316,6 +316,87 @@ TEST_CASE("joint: the adapting dither climbs while the joint is held off target,
   CHECK(j.telemetry().u_s == doctest::Approx(c.u_dither));
 }
 
+namespace {
+
+// The adapting law with the near-target slope of the arm's counter-driven joints.
+JointConfig holding_config() {
+  JointConfig c = JointController::default_config();
+  c.stiction_adapt = true;
+  c.gains.band_rad = 2.0f / kCountsPerRad;
+  c.gains.kp_band = 30.0f * kCountsPerRad;
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("joint: at rest at its command the joint holds with the slope kp until it moves") {
+  const JointConfig c = holding_config();
+  CHECK(c.hold_counts > 0.5f);  // the half count a reading at rest can be off
+  CHECK(c.hold_counts < 0.75f);  // below the next reading of a noise-free joint of four
+  REQUIRE(JointController::validate(c) == Status::Ok);
+  JointController j;
+  REQUIRE(j.configure(c) == Status::Ok);
+  const int32_t raw[] = {2048, 2048};
+  j.enable();
+  j.step(raw, 2);
+  const float half = 0.5f / kCountsPerRad;
+  REQUIRE(j.set_target(half) == Status::Ok);  // half a count: a reading at rest can be off so far
+  // While the command still moves, the near slope.
+  const JointTelemetry& first = j.step(raw, 2);
+  CHECK_FALSE(first.holding);
+  for (int k = 0; k < 20; ++k) j.step(raw, 2);
+  const JointTelemetry& t = j.step(raw, 2);
+  REQUIRE(t.v_s == 0.0f);
+  CHECK(t.holding);
+  CHECK(t.u_p == doctest::Approx(c.gains.kp * half));  // 5 PWM, not the band's 15
+  // A reading that flickers a count off (encoder noise) is neither motion nor a reason to
+  // climb: the joint keeps holding and the level stays.
+  const int32_t flicker[] = {2047, 2047};
+  const float level = t.u_s;
+  for (int k = 0; k < 60; ++k) {
+    const JointTelemetry& f = j.step(k % 2 != 0 ? flicker : raw, 2);
+    CHECK(f.holding);
+    CHECK(f.u_s == level);
+  }
+  // A new command ends the hold at once.
+  REQUIRE(j.set_target(3.0f / kCountsPerRad) == Status::Ok);
+  CHECK_FALSE(j.step(raw, 2).holding);
+  for (int k = 0; k < 20; ++k) j.step(raw, 2);
+  const JointTelemetry& off = j.step(raw, 2);  // still, 3 counts short: not at its command
+  CHECK(off.v_s == 0.0f);
+  CHECK_FALSE(off.holding);
+  CHECK(off.u_p == doctest::Approx(60.0f + 10.0f).epsilon(1e-3));  // the band's 60, then kp
+  // So does motion: the joint arrives and holds again once it has been still.
+  const int32_t there[] = {2051, 2051};
+  CHECK_FALSE(j.step(there, 2).holding);
+  bool held = false;
+  for (int k = 0; k < 20; ++k) held = j.step(there, 2).holding;
+  CHECK(held);
+  const int32_t pushed[] = {2054, 2054};  // 3 counts away: the level's motion
+  CHECK_FALSE(j.step(pushed, 2).holding);
+}
+
+TEST_CASE("joint: holding needs the adapting level and a positive band, and is validated") {
+  JointConfig c = holding_config();
+  c.hold_counts = -0.1f;
+  CHECK(JointController::validate(c) == Status::Negative);
+  c.hold_counts = StictionLevel::kMaxCounts * 2.0f;
+  CHECK(JointController::validate(c) == Status::OutOfRange);
+  const int32_t raw[] = {2048, 2048};
+  for (int pass = 0; pass < 2; ++pass) {
+    const bool adapt = pass != 0;
+    c = holding_config();
+    c.stiction_adapt = adapt;
+    if (adapt) c.hold_counts = 0.0f;
+    JointController j;
+    REQUIRE(j.configure(c) == Status::Ok);
+    j.enable();
+    bool held = false;
+    for (int k = 0; k < 40; ++k) held = held || j.step(raw, 2).holding;
+    CHECK_FALSE(held);
+  }
+}
+
 TEST_CASE("joint: the fixed law keeps u_s; the stall watch flags effort without motion") {
   JointController j;
   const JointConfig& c = j.config();

@@ -57,6 +57,26 @@ TEST_CASE("pid: high-gain band is continuous and has the configured slopes") {
   CHECK(plain.proportional(band * 0.5f) == doctest::Approx(kp * band * 0.5f));
 }
 
+TEST_CASE("pid: holding switches the band off until it is switched back, and reset ends it") {
+  Pid pid;
+  const float count = kTwoPi / 4096.0f;
+  const float kp = 10.0f / count;
+  REQUIRE(pid.set_gains(PidGains{kp, 0.0f, 0.0f, 0.0f, 2.0f * count, 30.0f / count, false}) ==
+          Status::Ok);
+  pid.reset(0.0f);
+  CHECK(pid.update(count, 0.0f, -kBig, kBig) == doctest::Approx(30.0f));
+  pid.set_hold(true);
+  CHECK(pid.holding());
+  CHECK(pid.proportional(count) == doctest::Approx(10.0f));
+  CHECK(pid.update(count, 0.0f, -kBig, kBig) == doctest::Approx(10.0f));
+  CHECK(pid.update(-0.5f * count, 0.0f, -kBig, kBig) == doctest::Approx(-5.0f));
+  pid.set_hold(false);
+  CHECK(pid.update(count, 0.0f, -kBig, kBig) == doctest::Approx(30.0f));
+  pid.set_hold(true);
+  pid.reset(0.0f);
+  CHECK_FALSE(pid.holding());
+}
+
 TEST_CASE("pid: derivative acts on the measurement, so a setpoint step gives no kick") {
   Pid pid;
   REQUIRE(pid.set_gains(gains(0.0f, 0.0f, 10.0f)) == Status::Ok);

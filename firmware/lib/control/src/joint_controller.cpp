@@ -9,6 +9,13 @@ namespace aha::control {
 namespace {
 // 10 PWM per count, the upstream deployed slope outside its fine band.
 constexpr float kDefaultKp = 10.0f * static_cast<float>(kCountsPerTurn) / kTwoPi;
+// Holding within 0.6 counts: above the half count a noise-free reading of the stock
+// alternating mounts can be off at rest, below 0.75, its next reading with four encoders, so
+// a noise-free joint holds only where it reads within half a count. Chosen on simulated
+// plant families (seeds 2026 and 123, 96 plants; default gains): the square held on 92 of
+// 96 without holding, 95 with 0.6, 96 with 0.8, but 0.8 let a stair step end 1.1 counts
+// off the shaft's target (0.6: 0.9 at most, as without holding; stairs 8/8 on all 96).
+constexpr float kDefaultHoldCounts = 0.6f;
 }  // namespace
 
 JointConfig JointController::default_config() {
@@ -42,6 +49,7 @@ JointConfig JointController::default_config() {
   c.stiction = StictionLevel::default_config();
   c.stall = StallWatch::default_config();
   c.q_filter_s = 0.0f;
+  c.hold_counts = kDefaultHoldCounts;
   return c;
 }
 
@@ -79,6 +87,8 @@ Status JointController::validate(const JointConfig& c) {
   if (st != Status::Ok) return st;
   st = check_nonneg(c.q_filter_s, Pid::kMaxFilter);
   if (st != Status::Ok) return st;
+  st = check_nonneg(c.hold_counts, StictionLevel::kMaxCounts);
+  if (st != Status::Ok) return st;
 
   // The mixer and the sensor check the layout; scratch copies keep this side-effect free.
   Mixer mixer;
@@ -96,7 +106,9 @@ JointController::JointController()
       pending_target_(0.0f),
       has_pending_(false),
       resync_(false),
-      q_filtered_(0.0f) {
+      q_filtered_(0.0f),
+      holding_(false),
+      hold_q_(0.0f) {
   memset(&tele_, 0, sizeof tele_);
   // The defaults are valid by construction; configure() hands them to the parts.
   (void)configure(cfg_);
@@ -235,7 +247,20 @@ void JointController::zero_outputs() {
 
 float JointController::dither_amplitude(float error_counts, float q_counts) {
   if (!cfg_.stiction_adapt) return cfg_.u_dither;
-  return level_.update(error_counts, q_counts, cfg_.period_s);
+  // A holding joint is at its target for the level too: it does not climb on noise.
+  return level_.update(holding_ ? 0.0f : error_counts, q_counts, cfg_.period_s);
+}
+
+bool JointController::update_hold(const MotionState& cmd) {
+  const bool at_rest = cfg_.stiction_adapt && cfg_.hold_counts > 0.0f && cmd.v == 0.0f &&
+                       level_.stuck();
+  if (!at_rest || (holding_ && cmd.q != hold_q_)) {
+    holding_ = false;
+  } else if (!holding_ && fabsf(cmd.q / kRadPerCount - level_.mean_q()) < cfg_.hold_counts) {
+    holding_ = true;
+    hold_q_ = cmd.q;
+  }
+  return holding_;
 }
 
 const JointTelemetry& JointController::step(const int32_t* raw_counts, uint8_t n) {
@@ -265,6 +290,7 @@ const JointTelemetry& JointController::step(const int32_t* raw_counts, uint8_t n
     t.u_d = 0.0f;
     t.u_s = 0.0f;
     t.stuck = false;
+    t.holding = false;
     t.state = static_cast<uint8_t>(state_);
     t.q_target = traj_.target();
     t.q_s = traj_.position();
@@ -277,6 +303,7 @@ const JointTelemetry& JointController::step(const int32_t* raw_counts, uint8_t n
     pid_.reset(m.q_rad);
     state_ = JointState::Enabled;
     q_filtered_ = m.q_rad;
+    holding_ = false;
     level_.start(cfg_.u_dither, m.q_counts);
     stall_.reset(m.q_counts);
     t.stalled = false;
@@ -303,6 +330,7 @@ const JointTelemetry& JointController::step(const int32_t* raw_counts, uint8_t n
   float lo;
   float hi;
   mixer_.authority(u_d, &lo, &hi);
+  pid_.set_hold(update_hold(cmd));
   const float u_o = pid_.update(cmd.q, q, lo, hi);
   mixer_.mix(u_o, u_d, t.u);
   for (uint8_t i = 0; i < kMaxMotors; ++i) t.pwm[i] = pwm_duty(t.u[i]);
@@ -322,6 +350,7 @@ const JointTelemetry& JointController::step(const int32_t* raw_counts, uint8_t n
   t.saturated = pt.saturated;
   t.u_s = dither_.enabled() ? u_s : 0.0f;
   t.stuck = level_.stuck();
+  t.holding = holding_;
   t.stalled = stall_.update(u_o, q / kRadPerCount, cfg_.period_s);
   return t;
 }

@@ -46,6 +46,12 @@ struct JointConfig {
   // stiction level and the stall watch see, s (0: off). It trades a little phase for less
   // encoder noise in u_o.
   float q_filter_s;
+  // Holding, counts (0: off; needs stiction_adapt, whose mean it reads): once the command
+  // stands still and the joint has been still for the level's still time with the mean
+  // of its positions within hold_counts of the command, the P slope is kp (the near band
+  // off) until the command moves or the joint moves (the level's motion). A joint at rest
+  // at its target then takes kp, not kp_band, times the encoder noise into u_o.
+  float hold_counts;
 };
 
 enum class JointState : uint8_t {
@@ -82,6 +88,7 @@ struct JointTelemetry {
   bool stalled;       // StallWatch: high effort without motion (latched until enable)
   bool stuck;         // adapting dither only: no motion for the level's still time
   float u_s;          // dither amplitude of this tick, PWM
+  bool holding;       // at rest at the command: P slope kp (JointConfig::hold_counts)
 };
 
 class JointController {
@@ -133,6 +140,7 @@ class JointController {
   static bool same_layout(const JointConfig& a, const JointConfig& b);
   void zero_outputs();
   float dither_amplitude(float error_counts, float q_counts);
+  bool update_hold(const MotionState& cmd);
 
   JointConfig cfg_;
   Trapezoid traj_;
@@ -150,6 +158,8 @@ class JointController {
   bool has_pending_;
   bool resync_;
   float q_filtered_;  // rad
+  bool holding_;
+  float hold_q_;      // the command the joint holds at, rad
 };
 
 }  // namespace aha::control

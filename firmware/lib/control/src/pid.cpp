@@ -15,6 +15,7 @@ Pid::Pid()
       lo_last_(0.0f),
       hi_last_(0.0f),
       primed_(false),
+      hold_(false),
       terms_{0.0f, 0.0f, 0.0f, 0.0f, false} {}
 
 float Pid::shaped_p(const PidGains& g, float e) {
@@ -78,6 +79,7 @@ void Pid::reset(float measurement) {
   lo_last_ = 0.0f;
   hi_last_ = 0.0f;
   terms_ = PidTerms{0.0f, 0.0f, 0.0f, 0.0f, false};
+  hold_ = false;
   resync(measurement);
 }
 
@@ -104,7 +106,7 @@ float Pid::update(float setpoint, float measurement, float lo, float hi) {
   rate_ = alpha * rate_ + (1.0f - alpha) * raw_rate;
   y_prev_ = measurement;
 
-  const float p = shaped_p(gains_, e);
+  const float p = proportional(e);
   const float d = -gains_.kd * rate_;
 
   if (gains_.ki > 0.0f) {

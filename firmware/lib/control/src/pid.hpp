@@ -70,9 +70,15 @@ class Pid {
   // One tick. Returns u in [lo, hi]. Non-finite inputs or lo > hi return 0 and leave
   // the state untouched.
   float update(float setpoint, float measurement, float lo, float hi);
+  // Holding (a joint at rest at its command, JointController): the band's slope is off,
+  // kp everywhere, from the next update on, until it is switched back.
+  void set_hold(bool on) { hold_ = on; }
+  bool holding() const { return hold_; }
 
-  // P term as a function of the error (piecewise linear with the band).
-  float proportional(float error) const { return shaped_p(gains_, error); }
+  // P term as a function of the error (piecewise linear with the band; kp while holding).
+  float proportional(float error) const {
+    return hold_ ? gains_.kp * error : shaped_p(gains_, error);
+  }
 
   const PidGains& gains() const { return gains_; }
   float period() const { return period_; }
@@ -95,6 +101,7 @@ class Pid {
   float lo_last_;
   float hi_last_;
   bool primed_;
+  bool hold_;
   PidTerms terms_;
 };
 
