@@ -144,7 +144,7 @@ def test_a_noisy_reading_widens_the_bias_limit_within_its_bound() -> None:
     expected = float(np.sqrt(noise**2 + 1.0 / 12.0) / 2.0)
     assert result.noise_counts == pytest.approx(expected, rel=0.3)
     assert result.bias_limit_counts == bias_limit_counts(result.noise_counts)
-    assert LIMIT_CYCLE_OK_COUNTS < result.bias_limit_counts
+    assert result.bias_limit_counts > LIMIT_CYCLE_OK_COUNTS
     assert result.bias_limit_counts <= LIMIT_CYCLE_OK_COUNTS + NOISE_ALLOWANCE_MAX_COUNTS
     trials = dict(result.bias_trials)
     assert trials[0] > LIMIT_CYCLE_OK_COUNTS + NOISE_ALLOWANCE_MAX_COUNTS  # still a limit cycle

@@ -36,6 +36,14 @@ struct Plant {
 
 bool same(const JointConfig& a, const JointConfig& b) { return memcmp(&a, &b, sizeof a) == 0; }
 
+// j configured with c, enabled and started at the reading raw (two motors).
+void start(JointController& j, const JointConfig& c, const int32_t* raw) {
+  REQUIRE(JointController::validate(c) == Status::Ok);
+  REQUIRE(j.configure(c) == Status::Ok);
+  j.enable();
+  j.step(raw, 2);
+}
+
 }  // namespace
 
 TEST_CASE("joint: defaults are valid and follow the design notes") {
@@ -285,12 +293,9 @@ TEST_CASE("joint: telemetry exposes the mixer output and its register encoding")
 TEST_CASE("joint: the adapting dither climbs while the joint is held off target, then falls") {
   JointConfig c = JointController::default_config();
   c.stiction_adapt = true;
-  REQUIRE(JointController::validate(c) == Status::Ok);
   JointController j;
-  REQUIRE(j.configure(c) == Status::Ok);
   const int32_t raw[] = {2048, 2048};
-  j.enable();
-  j.step(raw, 2);
+  start(j, c, raw);
   REQUIRE(j.set_target(3.0f / kCountsPerRad) == Status::Ok);  // 3 counts away, never reached
   float u_s = 0.0f;
   for (int k = 0; k < 100; ++k) u_s = j.step(raw, 2).u_s;
@@ -333,12 +338,9 @@ TEST_CASE("joint: at rest at its command the joint holds with the slope kp until
   const JointConfig c = holding_config();
   CHECK(c.hold_counts > 0.5f);  // the half count a reading at rest can be off
   CHECK(c.hold_counts < 0.75f);  // below the next reading of a noise-free joint of four
-  REQUIRE(JointController::validate(c) == Status::Ok);
   JointController j;
-  REQUIRE(j.configure(c) == Status::Ok);
   const int32_t raw[] = {2048, 2048};
-  j.enable();
-  j.step(raw, 2);
+  start(j, c, raw);
   const float half = 0.5f / kCountsPerRad;
   REQUIRE(j.set_target(half) == Status::Ok);  // half a count: a reading at rest can be off so far
   // While the command still moves, the near slope.
