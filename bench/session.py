@@ -15,13 +15,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from aharobot.board import Board
+from aharobot.board import TELEMETRY_GAP_S, Board
 from aharobot.errors import UsageError
 from aharobot.link import Link
 from aharobot.protocol import messages as m
 from aharobot.units import RAD_PER_COUNT
 
 CHUNK_TICKS = 1000  # telemetry drained every this many ticks (the queue holds more)
+# A simulated board has sent its frames when its tick returns; only the link's reader
+# thread still has to hand them over, which on a loaded host (a sweep on every core) can
+# take longer than the real board's telemetry gap.
+SIM_TELEMETRY_GAP_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -143,6 +147,11 @@ class Session:
         return cls(Board.open(port))
 
     @property
+    def telemetry_gap_s(self) -> float:
+        """How long to wait for a telemetry frame before the board counts as gone."""
+        return SIM_TELEMETRY_GAP_S if self.transport is not None else TELEMETRY_GAP_S
+
+    @property
     def simulated(self) -> bool:
         return self.transport is not None
 
@@ -193,7 +202,8 @@ class Session:
         with self.board.link.queue("telemetry") as stream, self.board.telemetry_on(None):
             if self.transport is not None:
                 self.transport.step()
-            return self.board.joint_states(self.board.next_telemetry(stream))[joint].q
+            tel = self.board.next_telemetry(stream, self.telemetry_gap_s)
+            return self.board.joint_states(tel)[joint].q
 
     def run(self, joint: str, offsets_counts: np.ndarray) -> Trace:
         """Stream base + offsets (encoder counts, one per tick) to the enabled joint and
@@ -221,7 +231,7 @@ class Session:
                         board.stream_targets({joint: float(q_r)})
                         self.transport.step()
                         truth.append(plant.joint_angle_rad(joint))
-                    frames.extend(board.next_telemetry(stream) for _ in chunk)
+                    frames.extend(board.next_telemetry(stream, SIM_TELEMETRY_GAP_S) for _ in chunk)
             else:
                 board.next_telemetry(stream)  # align with the board's ticks
                 for q_r in refs:

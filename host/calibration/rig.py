@@ -63,7 +63,7 @@ class JointRig:
     def tick(self, stream: Any) -> JointState:
         if self.session.transport is not None:
             self.session.transport.step()
-        tel = self.board.next_telemetry(stream, on_other=self._on_other)
+        tel = self.board.next_telemetry(stream, self.session.telemetry_gap_s, self._on_other)
         self.state = self.board.joint_states(tel)[self.joint]
         self.ticks += 1
         bad = self.state.fault & ~TOLERATED_FAULTS & ~m.JointFault.COMMAND_TIMEOUT
