@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from aharobot.calibration.limits import LIMIT_CYCLE_OK_COUNTS
 from aharobot.errors import UsageError
 from aharobot.sim import family as fam
 
@@ -200,7 +201,9 @@ def calibrate(plant: fam.FamilyPlant, joint: str = JOINT) -> dict[str, Any]:
     if result.u_b is not None:
         changes.update(u_b=result.u_b, counter_drive_enable=True)
     return {"changes": changes, "breakaway_pwm": result.breakaway_pwm,
-            "dead_band_counts": [r.dead_band_mean_counts for r in result.motors]}  # fmt: skip
+            "dead_band_counts": [r.dead_band_mean_counts for r in result.motors],
+            "noise_counts": result.noise_counts,
+            "bias_limit_counts": result.bias_limit_counts}  # fmt: skip
 
 
 def _calibrations(plants: list[fam.FamilyPlant], pool: ProcessPoolExecutor, joint: str,
@@ -378,6 +381,12 @@ def markdown(data: Mapping[str, Any]) -> str:
         stopped = sum("error" in c for c in cal)
         lines += ["", f"calibrated: `aha calibrate` on each plant first; it completed on "
                       f"{len(cal) - stopped} of {len(cal)} plants."]  # fmt: skip
+        limits = [c["bias_limit_counts"] for c in cal if c.get("bias_limit_counts") is not None]
+        if limits:
+            wider = sum(x > LIMIT_CYCLE_OK_COUNTS for x in limits)
+            lines[-1] += (f" The bias step's limit cycle bound, widened by the reading's noise at "
+                          f"rest, was {min(limits):.2f}-{max(limits):.2f} counts (above "
+                          f"{LIMIT_CYCLE_OK_COUNTS:g} on {wider}).")  # fmt: skip
     lines += ["", f"## Targets (a target is met when the fraction is >= {target:.0%})", "",
               "| target | config | measured | met |", "|---|---|---|---|"]  # fmt: skip
     for claim, config in data["targets"]:

@@ -200,6 +200,22 @@ def test_a_noisy_plant_holds_its_square_within_a_count_and_tracks_the_stair(plan
     assert stair["shaft_within"] == sweep.STAIR_STEPS
 
 
+# Noisy plants of the same draws where the square failed at the default gains until a
+# joint at rest at its command held with the plain slope (firmware/lib/control/README.md):
+# 2026 p04 friction x0.79, noise 1.00 counts and 123 p11 x0.70, 0.81 (the near slope's
+# noise jostled the shaft about a count), 2026 p28 x1.44, 0.97 (stopped 0.9 count short and
+# kicked the rest of the way by a noise peak late in the half).
+HELD_PLANTS = (fam.draw(48, 2026)[4], fam.draw(48, 2026)[28], fam.draw(48, 123)[11])
+
+
+@pytest.mark.parametrize("plant", HELD_PLANTS, ids=("2026_p04", "2026_p28", "123_p11"))
+def test_a_noisy_plant_at_rest_holds_its_square_within_a_count(plant) -> None:
+    need_sil_library()
+    square = sweep.run_task(sweep.Task(plant, "default", {}, "square_default", sweep.Durations()))
+    assert square["shaft_limit_cycle_pp_max_counts"] <= sweep.TOLERANCE_COUNTS
+    assert square["pass"]
+
+
 def test_without_dither_the_papers_law_tracks_few_stair_steps_even_on_low_friction() -> None:
     """The claim "stairs only with dither" is the paper's law's: on a low-friction plant
     (friction x0.74) the firmware's near-target slope alone (60 PWM at 2 counts) moves the

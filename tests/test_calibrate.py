@@ -13,6 +13,7 @@ from aharobot.bench import runner
 from aharobot.bench.session import Session, SimSetup
 from aharobot.calibration import run as cal
 from aharobot.calibration.limits import (
+    FLICKER_VARIANCE,
     LIMIT_CYCLE_OK_COUNTS,
     NOISE_ALLOWANCE_MAX_COUNTS,
     bias_limit_counts,
@@ -140,8 +141,9 @@ def test_a_noisy_reading_widens_the_bias_limit_within_its_bound() -> None:
     setup = SimSetup(seed=2, overrides={"encoder": {"noise_counts": noise}})
     with Session.sim(setup) as session:
         result = cal.run_calibration(session, "elbow", ["signs", "offsets", "stiction", "bias"])
-    # The reading is the mean of four floored encoders: sigma sqrt(noise^2 + 1/12) / 2.
-    expected = float(np.sqrt(noise**2 + 1.0 / 12.0) / 2.0)
+    # Each floored encoder varies by noise^2 + 1/12; less the flicker a noise-free encoder
+    # on a count boundary shows, over the mean of four.
+    expected = float(np.sqrt(noise**2 + 1.0 / 12.0 - FLICKER_VARIANCE) / 2.0)
     assert result.noise_counts == pytest.approx(expected, rel=0.3)
     assert result.bias_limit_counts == bias_limit_counts(result.noise_counts)
     assert result.bias_limit_counts > LIMIT_CYCLE_OK_COUNTS

@@ -17,13 +17,17 @@ DRIVE_DEADLINE_S = 0.3  # each tick's MOTOR_DRIVE holds this long if the host fa
 LIMIT_CYCLE_OK_COUNTS = 2.01  # bias: p-p within 2 counts (+ float rounding) is no limit cycle
 # bias, on a noisy encoder: the joint's reading wanders by its own noise even with no limit
 # cycle, so the limit grows by NOISE_PP_PER_SIGMA times the noise a rest shows (sigma of
-# the reading; pure noise's largest p-p over the three judged 27-tick windows is 4-7 sigma
-# on a simulated four-encoder joint, 99th percentile 6.9), at most NOISE_ALLOWANCE_MAX_COUNTS:
-# a joint without enough bias hunts 10-50 counts, far beyond 2 + 2. A noise-free reading
-# is still at rest: the limit stays 2.01.
+# the reading beyond a count's flicker, rig.rest_noise), at most NOISE_ALLOWANCE_MAX_COUNTS:
+# a joint without enough bias hunts 10-50 counts, far beyond 2 + 2. On a simulated
+# four-encoder joint with 0.9 count of noise per encoder (sigma 0.40 here), pure noise's
+# largest p-p over the three judged 27-tick windows is 2.25 counts (median; 3.0 at the 99th
+# percentile), within 4.01. A noise-free reading rests still: the limit stays 2.01.
 NOISE_PP_PER_SIGMA = 6.0
 NOISE_ALLOWANCE_MAX_COUNTS = 2.0
 NOISE_REST_TICKS = 60  # torque off, before the steps: the reading's noise
+# An encoder resting on a count boundary reads the two counts by turns (variance up to
+# 1/4 count^2) with hardly any noise: that much of a resting encoder's variance is no noise.
+FLICKER_VARIANCE = 0.25
 U_S_OF_BREAKAWAY = 0.88  # stiction: u_s, of the median breakaway sample
 GLIDE = 0.9  # backlash: u_o while the shaft moves, of what broke it loose (near sliding)
 STALL_TICKS = 20  # backlash: a shaft reading this long unchanged has stopped

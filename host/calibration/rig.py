@@ -13,7 +13,13 @@ from ..board import JointState
 from ..errors import UsageError
 from ..link import LinkEvent
 from ..units import COUNTS_PER_REV
-from .limits import DRIVE_DEADLINE_S, TOLERATED_FAULTS, CalibrationError, Limits
+from .limits import (
+    DRIVE_DEADLINE_S,
+    FLICKER_VARIANCE,
+    TOLERATED_FAULTS,
+    CalibrationError,
+    Limits,
+)
 
 if TYPE_CHECKING:
     from aharobot.bench.session import Session
@@ -110,20 +116,23 @@ class JointRig:
         return st
 
     def rest_noise(self, stream: Any, ticks: int) -> float:
-        """Torque off for `ticks`: the noise of the joint's reading (sigma, counts), from
-        its tick-to-tick changes (each motor's change in the joint frame, averaged as the
-        firmware averages the encoders), so a slow drift of the resting joint is not noise."""
-        st = self.release(stream, 1)
-        signs = [int(mc.mount) for mc in self.config.motors]
-        last = np.array(st.raw, dtype=float)
-        steps = []
+        """Torque off for `ticks`: the noise of the joint's reading (sigma of the mean of
+        its encoders, counts) beyond a count's flicker. Each encoder's variance comes from
+        its tick-to-tick changes (half their variance), so a slow drift of the resting
+        joint is not noise; less FLICKER_VARIANCE, what an encoder resting on a count
+        boundary shows with no noise to speak of (two counts by turns), which the bias
+        step's 2 counts already allow for."""
+        last = np.array(self.release(stream, 1).raw, dtype=float)
+        changes = []
         for _ in range(ticks):
-            st = self.tick(stream)
-            now = np.array(st.raw, dtype=float)
-            moved = [s * wrap_counts(d) for s, d in zip(signs, now - last, strict=True)]
-            steps.append(np.mean(moved))
+            now = np.array(self.tick(stream).raw, dtype=float)
+            changes.append([wrap_counts(d) for d in now - last])
             last = now
-        return float(np.std(steps) / np.sqrt(2.0)) if len(steps) > 1 else 0.0
+        if len(changes) < 2:
+            return 0.0
+        variance = np.var(np.array(changes), axis=0) / 2.0
+        excess = np.clip(variance - FLICKER_VARIANCE, 0.0, None)
+        return float(np.sqrt(excess.sum()) / self.n)
 
     def raw(self) -> np.ndarray:
         assert self.state is not None
