@@ -13,7 +13,13 @@ from ..board import JointState
 from ..errors import UsageError
 from ..link import LinkEvent
 from ..units import COUNTS_PER_REV
-from .limits import DRIVE_DEADLINE_S, TOLERATED_FAULTS, CalibrationError, Limits
+from .limits import (
+    DRIVE_DEADLINE_S,
+    FLICKER_VARIANCE,
+    TOLERATED_FAULTS,
+    CalibrationError,
+    Limits,
+)
 
 if TYPE_CHECKING:
     from aharobot.bench.session import Session
@@ -63,7 +69,7 @@ class JointRig:
     def tick(self, stream: Any) -> JointState:
         if self.session.transport is not None:
             self.session.transport.step()
-        tel = self.board.next_telemetry(stream, on_other=self._on_other)
+        tel = self.board.next_telemetry(stream, self.session.telemetry_gap_s, self._on_other)
         self.state = self.board.joint_states(tel)[self.joint]
         self.ticks += 1
         bad = self.state.fault & ~TOLERATED_FAULTS & ~m.JointFault.COMMAND_TIMEOUT
@@ -108,6 +114,25 @@ class JointRig:
         for _ in range(ticks - 1):
             st = self.tick(stream)
         return st
+
+    def rest_noise(self, stream: Any, ticks: int) -> float:
+        """Torque off for `ticks`: the noise of the joint's reading (sigma of the mean of
+        its encoders, counts) beyond a count's flicker. Each encoder's variance comes from
+        its tick-to-tick changes (half their variance), so a slow drift of the resting
+        joint is not noise; less FLICKER_VARIANCE, what an encoder resting on a count
+        boundary shows with no noise to speak of (two counts by turns), which the bias
+        step's 2 counts already allow for."""
+        last = np.array(self.release(stream, 1).raw, dtype=float)
+        changes = []
+        for _ in range(ticks):
+            now = np.array(self.tick(stream).raw, dtype=float)
+            changes.append([wrap_counts(d) for d in now - last])
+            last = now
+        if len(changes) < 2:
+            return 0.0
+        variance = np.var(np.array(changes), axis=0) / 2.0
+        excess = np.clip(variance - FLICKER_VARIANCE, 0.0, None)
+        return float(np.sqrt(excess.sum()) / self.n)
 
     def raw(self) -> np.ndarray:
         assert self.state is not None
