@@ -9,12 +9,17 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
 
 import pytest
+
+# A run started in the background of a non-interactive shell inherits SIGINT ignored, and
+# so would every CLI the tests start and stop with Ctrl-C: give them the default back.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 if TYPE_CHECKING:
     from aharobot.sil.sil_board import SilBoard
